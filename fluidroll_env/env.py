@@ -1,0 +1,256 @@
+"""`FluidRollEnv`: the fluid-actuated rolling robot as a single Gymnasium environment."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .integrate import DEFAULT_SETTINGS
+from .simulator import FluidRollSimulator
+from .tasks import DistanceTask, Task
+
+__all__ = ["FluidRollEnv", "validate_actions"]
+
+
+def validate_actions(action, num: int) -> np.ndarray:
+    """Check and clip actions: returns an (num,) float64 array in [-1, 1].
+
+    Raises ``ValueError`` naming the action for a wrong shape, a non-numeric dtype, or a
+    NaN or infinite entry. Finite values outside [-1, 1] are clipped.
+    """
+    try:
+        a = np.asarray(action)
+    except Exception as exc:  # ragged lists and the like
+        raise ValueError(f"action must be an array of {num} number(s), got {action!r}") from exc
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"action must be real numbers (float or int), got dtype {a.dtype} in {action!r}")
+    if a.size != num or a.ndim > 2 or (num == 1 and a.ndim > 1):
+        expected = "(1,)" if num == 1 else f"({num}, 1)"
+        raise ValueError(f"action must have shape {expected}, got shape {a.shape}: {action!r}")
+    a = a.astype(np.float64).reshape(num)
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {action!r}; the environment state was not changed")
+    return np.clip(a, -1.0, 1.0)
+
+
+class FluidRollEnv(gym.Env):
+    r"""
+    ## Description
+
+    A rolling carrier (a sphere or disc of radius R) holds a circular pipe of radius r;
+    a heavy spherical core runs round the pipe, pushed by fluid that a DC motor pumps
+    through a ball screw and a double-acting cylinder. Moving the core shifts the centre
+    of mass and rolls the carrier. The model is the one of Koca et al., "A Fluid-Actuated
+    Driving Mechanism for Rolling Robots" (rolling-body Eqs. (5)–(6), pump Eqs. (8)–(9),
+    fluid Eqs. (16)–(21)), with the errata documented in the README.
+
+    Below a critical motor torque (about 0.2487 mN·m from rest) the core *swings* in the
+    lower half of the pipe, like a pendulum drive; above it the core *circulates* over
+    the top and the carrier goes less far. The task is the paper's: roll as far as
+    possible in the main direction (θ increasing) in 4 s.
+
+    ## Action Space
+
+    `Box(-1, 1, (1,), float32)`: the motor torque as a fraction of `max_torque`.
+
+    | Num | Action                          | Min | Max | Unit            |
+    |-----|---------------------------------|-----|-----|-----------------|
+    | 0   | motor torque T_m / `max_torque` | -1  | 1   | – (N·m × 1/max) |
+
+    Positive torque pushes the core backwards in the pipe (towards negative γ), which
+    rolls the carrier forward; negative torque reverses the flow. Finite actions outside
+    [-1, 1] are clipped; a NaN or infinite action raises `ValueError` and leaves the
+    state untouched. The torque is held constant over each control step `dt`.
+
+    ## Observation Space
+
+    `Box(low, high, (7,), float32)`, each entry scaled to order one. No absolute position
+    is observed (the dynamics do not depend on it). φ = θ + γ is the core's absolute angle
+    (0 at the bottom of the pipe).
+
+    | Num | Observation                | Scaling                 | Min | Max | Unit  |
+    |-----|----------------------------|-------------------------|-----|-----|-------|
+    | 0   | sin φ                      | –                       | -1  | 1   | –     |
+    | 1   | cos φ                      | –                       | -1  | 1   | –     |
+    | 2   | carrier rate θ̇             | ÷ 10 rad/s              | -10 | 10  | rad/s |
+    | 3   | core rate in the pipe γ̇    | ÷ 10 rad/s              | -10 | 10  | rad/s |
+    | 4   | pump rod position D_L      | ÷ `stroke_length` L_T   | 0   | 1   | m     |
+    | 5   | pump rod velocity V_L      | ÷ 0.25 m/s              | -10 | 10  | m/s   |
+    | 6   | stroke direction s         | –                       | -1  | 1   | –     |
+
+    Entries are clipped to these bounds, which the distance task never reaches.
+
+    ## Rewards
+
+    The reward of a step is the carrier's forward displacement during the step in
+    metres, R·Δθ, minus `ctrl_cost_weight`·a²·dt. With the default weight 0 an episode's
+    return is the distance rolled. The terms are reported in `info["reward_terms"]`
+    (`distance`, `control`).
+
+    ## Starting State
+
+    The paper's rest state (θ = θ̇ = γ = γ̇ = 0, rod at rest at D_L = 0, stroke +1) plus
+    uniform noise in ±`reset_noise_scale` on φ (rad), θ̇ and γ̇ (rad/s), drawn from
+    `self.np_random`. `reset(options={"state": {...}})` sets any of `theta`, `theta_dot`,
+    `gamma`, `gamma_dot` exactly (|rates| ≤ 50 rad/s); the others take their rest values
+    and no noise is drawn.
+
+    ## Episode End
+
+    The episode is never terminated; it is truncated after 200 steps (the paper's 4 s
+    horizon at `dt` = 0.02 s) by the `TimeLimit` wrapper of `gym.make`.
+
+    `info`, after reset and every step, holds `theta`, `theta_dot`, `gamma`, `gamma_dot`
+    (rad, rad/s), `rod_position` (m), `rod_velocity` (m/s), `stroke`, `x` = R θ (m),
+    `time` (s), `motor_torque` (N·m), `circulations` (passes of the core over the top
+    since reset) and `upper_hemisphere` (cos φ < 0), so that swing is told from
+    circulation, and `reward_terms`.
+
+    If the integration ever produces a non-finite or exploding state (possible only
+    with extreme parameters), `step` raises `FluidRollNumericalError` and undoes the
+    step; it never returns NaN.
+
+    ## Arguments
+
+    * `params`: a `FluidRollParams` (or a dict of its fields), the physics (default: Table I).
+    * `dt`: control step in seconds (default 0.02).
+    * `max_torque`: motor torque at action 1, N·m (default 0.4e-3).
+    * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0).
+    * `reset_noise_scale`: half-width of the start noise (default 0.05).
+    * `render_mode`: `"rgb_array"` or `"human"` (default None).
+
+    ```python
+    >>> import gymnasium as gym
+    >>> import fluidroll_env
+    >>> from fluidroll_env import FluidRollParams
+    >>> env = gym.make("FluidRoll-v0", params=FluidRollParams(core_mass=0.3), max_torque=0.3e-3)
+    >>> env
+    <TimeLimit<OrderEnforcing<PassiveEnvChecker<FluidRollEnv<FluidRoll-v0>>>>>
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape
+    (7,)
+    >>> env.close()
+
+    ```
+
+    ## Version History
+
+    * v0: Initial version.
+
+    ## References
+
+    M. Koca et al., "A Fluid-Actuated Driving Mechanism for Rolling Robots" (the paper
+    this model follows; see the README for the citation).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        params=None,
+        dt: float = 0.02,
+        max_torque: float = 0.4e-3,
+        ctrl_cost_weight: float = 0.0,
+        reset_noise_scale: float = 0.05,
+        render_mode: str | None = None,
+        task: Task | None = None,
+        integrator=DEFAULT_SETTINGS,
+    ):
+        self.sim = FluidRollSimulator(
+            1,
+            params=params,
+            task=DistanceTask() if task is None else task,
+            dt=dt,
+            max_torque=max_torque,
+            ctrl_cost_weight=ctrl_cost_weight,
+            reset_noise_scale=reset_noise_scale,
+            integrator=integrator,
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        fps = 1.0 / self.sim.dt
+        self.metadata = {**self.metadata, "render_fps": int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps}
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.observation_space = spaces.Box(self.sim.observation_low, self.sim.observation_high, dtype=np.float32)
+        self._renderer = None
+        self._last_terms = {name: 0.0 for name in self._term_names()}
+
+    # Attributes users reach for, forwarded to the simulator.
+    @property
+    def params(self):
+        """The `FluidRollParams` of this environment."""
+        return self.sim.row_params[0]
+
+    @property
+    def dt(self) -> float:
+        """Control step (s)."""
+        return self.sim.dt
+
+    @property
+    def max_torque(self) -> float:
+        """Motor torque at action 1 (N·m)."""
+        return self.sim.max_torque
+
+    @property
+    def task(self) -> Task:
+        """The task the reward and termination come from."""
+        return self.sim.task
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the full physical state (θ, θ̇, γ, γ̇, D_L, V_L, s)."""
+        return self.sim.states[0].copy()
+
+    def _term_names(self):
+        return tuple(self.sim.task.reward_terms(self.sim, self.sim.states[:, 0], np.zeros(1)).keys())
+
+    def _info(self) -> dict:
+        info = self.sim.info(0)
+        info["reward_terms"] = self._last_terms
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.sim.reset_row(0, self.np_random, options)
+        self._last_terms = {name: 0.0 for name in self._last_terms}
+        if self.render_mode == "human":
+            self.render()
+        return self.sim.observations()[0], self._info()
+
+    def step(self, action):
+        a = validate_actions(action, 1)
+        rewards, terminated, terms = self.sim.step(a)
+        self._last_terms = {k: float(v[0]) for k, v in terms.items()}
+        if self.render_mode == "human":
+            self.render()
+        return self.sim.observations()[0], float(rewards[0]), bool(terminated[0]), False, self._info()
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                'Pass render_mode="rgb_array" or "human" to gym.make("FluidRoll-v0", ...).'
+            )
+            return None
+        if self._renderer is None:
+            from .render import Renderer
+
+            self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(self.sim, 0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # windows and surfaces do not pickle
+        return state
+
+    def __repr__(self):
+        return super().__str__()
+
+

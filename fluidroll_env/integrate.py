@@ -1,0 +1,363 @@
+"""Zero-order-hold stepping of the FluidRoll model with exact stroke reversals.
+
+The motor torque is held constant over a control step ``dt``. The pump rod's
+motion, Eq. (8), is then an exact quadratic in time, so each stroke reversal
+instant has a closed form: the integrator splits the control step there,
+applies the reversal (D_L to the end, V_L := 0, s := −s) and goes on. Between
+reversals the rod velocity is known exactly and only the rolling body's four
+states are integrated numerically:
+
+* ``"rk4"``: classical Runge–Kutta with substeps of at most ``h_max`` (default
+  2.5 ms, 8 substeps per 20 ms step). Serves the default model.
+* ``"dopri5"``: adaptive Dormand–Prince 5(4) with error control. Needed by the
+  literal ``pipe_reynolds_speed="pump"`` variant, whose loss term brakes the
+  core sharply right after every reversal.
+* ``"auto"`` (the default) picks ``"dopri5"`` for the ``"pump"`` variant and
+  ``"rk4"`` otherwise.
+
+All functions work on batches (batch-first arrays); the single environment is
+a batch of one. The compiled kernels are shared by every environment class.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .dynamics import (
+    _JIT,
+    GAMMA,
+    GAMMA_DOT,
+    ROD_POSITION,
+    ROD_VELOCITY,
+    STATE_SIZE,
+    STROKE,
+    THETA,
+    THETA_DOT,
+    _as_batch,
+    body_derivatives,
+)
+from .params import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+
+__all__ = ["IntegratorSettings", "advance", "advance_inplace", "METHODS", "stroke_reversal_time"]
+
+METHODS = {"auto": 0, "rk4": 1, "dopri5": 2}
+_RK4, _DOPRI5 = 1, 2
+
+
+class IntegratorSettings:
+    """How the body's ODE is integrated inside a control step.
+
+    Attributes:
+        method: ``"auto"``, ``"rk4"`` or ``"dopri5"`` (see the module docstring).
+        h_max: largest RK4 substep (s).
+        rtol, atol: relative and absolute error tolerances of ``"dopri5"`` (per state, rad or rad/s).
+    """
+
+    __slots__ = ("method", "h_max", "rtol", "atol")
+
+    def __init__(self, method: str = "auto", h_max: float = 2.5e-3, rtol: float = 1e-10, atol: float = 1e-10):
+        if method not in METHODS:
+            raise ValueError(f"integrator method must be one of {sorted(METHODS)}, got {method!r}")
+        for name, value in (("h_max", h_max), ("rtol", rtol), ("atol", atol)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"integrator {name} must be a finite number > 0, got {value!r}")
+        self.method = method
+        self.h_max = float(h_max)
+        self.rtol = float(rtol)
+        self.atol = float(atol)
+
+    def __reduce__(self):
+        return (IntegratorSettings, (self.method, self.h_max, self.rtol, self.atol))
+
+    def __repr__(self) -> str:
+        return f"IntegratorSettings(method={self.method!r}, h_max={self.h_max}, rtol={self.rtol}, atol={self.atol})"
+
+
+DEFAULT_SETTINGS = IntegratorSettings()
+
+
+@njit(**_JIT)
+def stroke_reversal_time(rod_position, rod_velocity, stroke, accel, stroke_length):
+    """Time (s) until the rod reaches the end it is heading for; ``inf`` if it never does.
+
+    ``accel`` = k_rod |T_m| ≥ 0 is the rod's acceleration in the stroke direction. The rod
+    moves as D(t) = D + V t + ½ s a t², so the arrival time solves a quadratic; the form
+    2 d / (u + √(u² + 2 a d)) is its root without cancellation.
+    """
+    dist = stroke_length - rod_position if stroke > 0.0 else rod_position
+    if dist <= 0.0:
+        return 0.0
+    u = stroke * rod_velocity  # speed towards the end, >= 0 by construction
+    denom = u + math.sqrt(max(u * u + 2.0 * accel * dist, 0.0))
+    if denom <= 0.0:
+        return math.inf
+    return 2.0 * dist / denom
+
+
+@njit(**_JIT)
+def _sector(phi):
+    """Index of the pipe revolution the core is in; it changes when the core passes the top."""
+    return math.floor((phi + math.pi) / (2.0 * math.pi))
+
+
+@njit(**_JIT)
+def _rk4_segment(y, v0, dv, torque, stroke, duration, h_max, p):
+    """Integrate the body state ``y`` (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
+
+    The rod velocity is v0 + dv·t over the segment. Returns the number of top passes.
+    """
+    n = max(1, int(math.ceil(duration / h_max - 1e-9)))
+    h = duration / n
+    th, thd, ga, gad = y[0], y[1], y[2], y[3]
+    sector = _sector(th + ga)
+    passes = 0
+    for k in range(n):
+        t0 = k * h
+        va = v0 + dv * t0
+        vm = v0 + dv * (t0 + 0.5 * h)
+        vb = v0 + dv * (t0 + h)
+        a1, b1 = body_derivatives(th, thd, ga, gad, va, stroke, torque, p)
+        th2 = th + 0.5 * h * thd
+        thd2 = thd + 0.5 * h * a1
+        ga2 = ga + 0.5 * h * gad
+        gad2 = gad + 0.5 * h * b1
+        a2, b2 = body_derivatives(th2, thd2, ga2, gad2, vm, stroke, torque, p)
+        th3 = th + 0.5 * h * thd2
+        thd3 = thd + 0.5 * h * a2
+        ga3 = ga + 0.5 * h * gad2
+        gad3 = gad + 0.5 * h * b2
+        a3, b3 = body_derivatives(th3, thd3, ga3, gad3, vm, stroke, torque, p)
+        th4 = th + h * thd3
+        thd4 = thd + h * a3
+        ga4 = ga + h * gad3
+        gad4 = gad + h * b3
+        a4, b4 = body_derivatives(th4, thd4, ga4, gad4, vb, stroke, torque, p)
+        th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
+        ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
+        thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        new_sector = _sector(th + ga)
+        passes += abs(new_sector - sector)
+        sector = new_sector
+    y[0], y[1], y[2], y[3] = th, thd, ga, gad
+    return passes
+
+
+# Dormand–Prince 5(4) coefficients.
+_C = (0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0)
+_A = (
+    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    (1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    (3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0),
+    (44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0),
+    (19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0),
+    (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0),
+    (35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0),
+)
+_E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0)
+
+
+@njit(**_JIT)
+def _f(y, v, stroke, torque, p, out):
+    a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, p)
+    out[0] = y[1]
+    out[1] = a
+    out[2] = y[3]
+    out[3] = b
+
+
+@njit(**_JIT)
+def _scaled_rms(e, y0, y1, rtol, atol):
+    acc = 0.0
+    for i in range(4):
+        sc = atol + rtol * max(abs(y0[i]), abs(y1[i]))
+        acc += (e[i] / sc) ** 2
+    return math.sqrt(acc / 4.0)
+
+
+@njit(**_JIT)
+def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
+    """Integrate ``y`` over ``duration`` (s) with adaptive Dormand–Prince 5(4); returns top passes."""
+    k = np.empty((7, 4))
+    ytmp = np.empty(4)
+    ynew = np.empty(4)
+    err = np.empty(4)
+    _f(y, v0, stroke, torque, p, k[0])
+    # Initial step size, Hairer–Nørsett–Wanner II.4.
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(4):
+        sc = atol + rtol * abs(y[i])
+        d0 += (y[i] / sc) ** 2
+        d1 += (k[0, i] / sc) ** 2
+    d0 = math.sqrt(d0 / 4.0)
+    d1 = math.sqrt(d1 / 4.0)
+    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h = min(h, duration)
+    for i in range(4):
+        ytmp[i] = y[i] + h * k[0, i]
+    _f(ytmp, v0 + dv * h, stroke, torque, p, k[1])
+    d2 = 0.0
+    for i in range(4):
+        sc = atol + rtol * abs(y[i])
+        d2 += ((k[1, i] - k[0, i]) / sc) ** 2
+    d2 = math.sqrt(d2 / 4.0) / h
+    dmax = max(d1, d2)
+    h1 = max(1e-6, h * 1e-3) if dmax <= 1e-15 else (0.01 / dmax) ** 0.2
+    h = min(100.0 * h, h1, duration)
+
+    t = 0.0
+    sector = _sector(y[0] + y[2])
+    passes = 0
+    while t < duration:
+        if h >= duration - t:
+            h = duration - t
+            last = True
+        else:
+            last = False
+        for s in range(1, 7):
+            for i in range(4):
+                acc = y[i]
+                for j in range(s):
+                    acc += h * _A[s][j] * k[j, i]
+                ytmp[i] = acc
+            if s == 6:
+                for i in range(4):
+                    ynew[i] = ytmp[i]
+            _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, k[s])
+        for i in range(4):
+            e = 0.0
+            for j in range(7):
+                e += _E[j] * k[j, i]
+            err[i] = h * e
+        en = _scaled_rms(err, y, ynew, rtol, atol)
+        if not math.isfinite(en):
+            en = 1e10
+        if en <= 1.0:
+            t = duration if last else t + h
+            for i in range(4):
+                y[i] = ynew[i]
+                k[0, i] = k[6, i]  # first same as last
+            new_sector = _sector(y[0] + y[2])
+            passes += abs(new_sector - sector)
+            sector = new_sector
+            factor = 5.0 if en == 0.0 else min(5.0, 0.9 * en ** -0.2)
+        else:
+            factor = max(0.2, 0.9 * en ** -0.2)
+        h = h * factor
+        if not h > 1e-14 or not math.isfinite(y[0] + y[1] + y[2] + y[3]):
+            # Step size collapsed or the state blew up: leave a non-finite state for the caller to report.
+            y[1] = math.nan
+            return passes
+    return passes
+
+
+@njit(**_JIT)
+def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
+    """Advance one robot's state (length-7 array, in place) by ``dt`` seconds at constant ``torque``.
+
+    Returns the number of times the core passed over the top of the pipe.
+    """
+    if method == 0:
+        method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
+    accel = p[P_ROD_GAIN] * abs(torque)
+    stroke_length = p[P_STROKE_LENGTH]
+    y = np.empty(4)
+    y[0] = state[THETA]
+    y[1] = state[THETA_DOT]
+    y[2] = state[GAMMA]
+    y[3] = state[GAMMA_DOT]
+    d = state[ROD_POSITION]
+    v = state[ROD_VELOCITY]
+    s = state[STROKE]
+    remaining = dt
+    passes = 0
+    for _ in range(1_000_000):
+        if remaining <= 0.0:
+            break
+        t_rev = stroke_reversal_time(d, v, s, accel, stroke_length)
+        reverses = t_rev <= remaining
+        seg = t_rev if reverses else remaining
+        if seg > 0.0:
+            if method == _DOPRI5:
+                passes += _dopri5_segment(y, v, s * accel, torque, s, seg, rtol, atol, p)
+            else:
+                passes += _rk4_segment(y, v, s * accel, torque, s, seg, h_max, p)
+        if reverses:
+            d = stroke_length if s > 0.0 else 0.0  # the cylinder stops to switch cycles
+            v = 0.0
+            s = -s
+        else:
+            d = min(max(d + v * seg + 0.5 * s * accel * seg * seg, 0.0), stroke_length)
+            v = v + s * accel * seg
+        remaining -= seg
+        if not math.isfinite(y[1]):
+            break
+    state[THETA] = y[0]
+    state[THETA_DOT] = y[1]
+    state[GAMMA] = y[2]
+    state[GAMMA_DOT] = y[3]
+    state[ROD_POSITION] = d
+    state[ROD_VELOCITY] = v
+    state[STROKE] = s
+    return passes
+
+
+@njit(**_JIT)
+def _advance_serial(states, torques, dt, p, method, h_max, rtol, atol, passes):
+    for i in range(states.shape[0]):
+        passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
+
+
+@njit(parallel=True, **_JIT)
+def _advance_parallel(states, torques, dt, p, method, h_max, rtol, atol, passes):
+    for i in prange(states.shape[0]):
+        passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
+
+
+PARALLEL_THRESHOLD = 64
+"""Batches at least this large are stepped by a multi-threaded loop (identical results)."""
+
+
+def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_SETTINGS, parallel=None):
+    """Advance a batch of states in place by ``dt`` s; the low-level entry of every environment.
+
+    Args:
+        states: (N, 7) C-contiguous float64 array, updated in place.
+        torques: (N,) float64 motor torques (N·m), held over the step.
+        dt: control step (s).
+        param_matrix: (N, K) float64 kernel parameters (see `dynamics.params_matrix`).
+        passes: (N,) int64 array that receives the number of top passes per robot.
+        settings: the `IntegratorSettings`.
+        parallel: force the threaded (True) or serial (False) loop; by default threaded for N ≥ 64.
+    """
+    if parallel is None:
+        parallel = states.shape[0] >= PARALLEL_THRESHOLD
+    kernel = _advance_parallel if parallel else _advance_serial
+    kernel(states, torques, dt, param_matrix, METHODS[settings.method], settings.h_max, settings.rtol,
+           settings.atol, passes)
+
+
+def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SETTINGS):
+    """Pure form of `advance_inplace`: the state after ``dt`` seconds of constant ``torque``.
+
+    Args:
+        state: (N, 7) or (7,) state (θ, θ̇, γ, γ̇, D_L, V_L, s).
+        torque: motor torque T_m (N·m), scalar or (N,).
+        dt: duration (s) > 0.
+        params: a `FluidRollParams`, or a sequence of N of them.
+
+    Returns:
+        ``(new_state, top_passes)``: the (N, 7) state and the (N,) number of times each core
+        passed over the top of the pipe.
+    """
+    single = np.ndim(state) == 1
+    states, torques, p = _as_batch(state, torque, params)
+    states = states.copy()
+    passes = np.zeros(states.shape[0], dtype=np.int64)
+    advance_inplace(states, torques, float(dt), np.ascontiguousarray(p), passes, settings)
+    assert states.shape[1] == STATE_SIZE
+    return (states[0], passes[0]) if single else (states, passes)
