@@ -9,14 +9,15 @@ from gymnasium.envs.registration import register, registry
 from .env import FluidRollEnv
 from .integrate import IntegratorSettings
 from .params import FluidRollParams
-from .simulator import FluidRollNumericalError
+from .vector import FluidRollVectorEnv
 
-__all__ = ["FluidRollEnv", "FluidRollParams", "FluidRollNumericalError", "IntegratorSettings"]
+__all__ = ["FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "IntegratorSettings"]
 __version__ = "0.1.0"
 
 if "FluidRoll-v0" not in registry:
     register(
         id="FluidRoll-v0",
         entry_point="fluidroll_env.env:FluidRollEnv",
+        vector_entry_point="fluidroll_env.vector:FluidRollVectorEnv",
         max_episode_steps=200,
     )

@@ -81,7 +81,7 @@ def pressure_at_core(torque, rod_velocity, stroke, p):
     v_p = v_il * area_il / p[P_CORE_AREA]
     p_cl = 2.0 * math.pi * abs(torque) * p[P_SCREW_EFFICIENCY] / (p[P_SCREW_LEAD] * area_cyl)
     re_il = p[P_INJECTION_LINE_LENGTH] * v_il * rho / p[P_VISCOSITY]
-    f_il = 0.316 / max(re_il, p[P_REYNOLDS_MIN]) ** 0.25  # Blasius
+    f_il = 0.316 / math.sqrt(math.sqrt(max(re_il, p[P_REYNOLDS_MIN])))  # Blasius, 0.316 / Re^0.25
     h_p = v_il * v_il / (2.0 * g) * (
         f_il * p[P_INJECTION_LINE_LENGTH] / p[P_INJECTION_LINE_DIAMETER] + p[P_EXPANSION_LOSS]
     )  # Eq. (17)
@@ -117,17 +117,23 @@ def loss_coefficient(gamma_dot, pump_flow_speed, p):
 
 
 @njit(**_JIT)
-def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
-    """τ_γ, the fluid's torque on the core about the pipe's centre (N·m), Eq. (21).
+def torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p):
+    """τ_γ (N·m), Eq. (21), given the pressure P_p (Pa) and pump flow V_p (m/s) at the core.
 
     The pressure term carries the drive sign (positive T_m pushes towards −γ);
     the loss term always opposes γ̇ (erratum E1). sign(0) = +1.
     """
     r = p[P_PIPE_RADIUS]
-    p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
     drive = 1.0 if torque >= 0.0 else -1.0
-    k_loss = loss_coefficient(gamma_dot, v_p, p)
-    return -drive * r * p_p * p[P_CORE_AREA] - 0.5 * r * r * r * k_loss * gamma_dot * abs(gamma_dot)
+    k_loss = loss_coefficient(gamma_dot, pump_flow_speed, p)
+    return -drive * r * pressure * p[P_CORE_AREA] - 0.5 * r * r * r * k_loss * gamma_dot * abs(gamma_dot)
+
+
+@njit(**_JIT)
+def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
+    """τ_γ, the fluid's torque on the core about the pipe's centre (N·m), Eq. (21)."""
+    p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
+    return torque_from_pressure(gamma_dot, p_p, v_p, torque, p)
 
 
 @njit(**_JIT)
@@ -157,10 +163,21 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
 
 
 @njit(**_JIT)
+def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, p):
+    """(θ̈, γ̈) given the pressure at the core; the integrator's inner right-hand side.
+
+    Within a stroke the pressure depends on time only (through the rod velocity), so the
+    integrator evaluates it once per stage time and shares it between stages.
+    """
+    tau = torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p)
+    return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, p)
+
+
+@njit(**_JIT)
 def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, p):
     """(θ̈, γ̈) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6)."""
-    tau = core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p)
-    return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, p)
+    p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
+    return body_derivatives_at(theta, theta_dot, gamma, gamma_dot, p_p, v_p, torque, p)
 
 
 # -- batched public API -----------------------------------------------------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -105,11 +107,12 @@ class FluidRollEnv(gym.Env):
     (rad, rad/s), `rod_position` (m), `rod_velocity` (m/s), `stroke`, `x` = R θ (m),
     `time` (s), `motor_torque` (N·m), `circulations` (passes of the core over the top
     since reset) and `upper_hemisphere` (cos φ < 0), so that swing is told from
-    circulation, and `reward_terms`.
+    circulation, `reward_terms` and `numerical_error`.
 
     If the integration ever produces a non-finite or exploding state (possible only
-    with extreme parameters), `step` raises `FluidRollNumericalError` and undoes the
-    step; it never returns NaN.
+    with extreme parameters), the step is undone (the state stays as it was, the reward
+    is the control term alone), the episode is truncated and `info["numerical_error"]`
+    is True; it is False on every other step. The env never returns NaN.
 
     ## Arguments
 
@@ -175,6 +178,7 @@ class FluidRollEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = spaces.Box(self.sim.observation_low, self.sim.observation_high, dtype=np.float32)
         self._renderer = None
+        self._action = np.zeros(1)
         self._last_terms = {name: 0.0 for name in self._term_names()}
 
     # Attributes users reach for, forwarded to the simulator.
@@ -206,26 +210,42 @@ class FluidRollEnv(gym.Env):
     def _term_names(self):
         return tuple(self.sim.task.reward_terms(self.sim, self.sim.states[:, 0], np.zeros(1)).keys())
 
-    def _info(self) -> dict:
+    def _info(self, numerical_error: bool = False) -> dict:
         info = self.sim.info(0)
         info["reward_terms"] = self._last_terms
+        info["numerical_error"] = numerical_error
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.sim.reset_row(0, self.np_random, options)
-        self._last_terms = {name: 0.0 for name in self._last_terms}
+        self._last_terms = dict.fromkeys(self._last_terms, 0.0)
         if self.render_mode == "human":
             self.render()
         return self.sim.observations()[0], self._info()
 
     def step(self, action):
-        a = validate_actions(action, 1)
-        rewards, terminated, terms = self.sim.step(a)
+        # Fast path for the common case (a float array of shape (1,)); everything else is
+        # checked in full by `validate_actions`.
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+            value = float(action[0])
+            if value != value or value in (math.inf, -math.inf):
+                validate_actions(action, 1)  # raises, naming the action
+            self._action[0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)
+        else:
+            self._action[:] = validate_actions(action, 1)
+        rewards, terminated, terms, failed = self.sim.step(self._action)
         self._last_terms = {k: float(v[0]) for k, v in terms.items()}
+        numerical_error = bool(failed[0])
         if self.render_mode == "human":
             self.render()
-        return self.sim.observations()[0], float(rewards[0]), bool(terminated[0]), False, self._info()
+        return (
+            self.sim.observations()[0],
+            float(rewards[0]),
+            bool(terminated[0]),
+            numerical_error,
+            self._info(numerical_error),
+        )
 
     def render(self):
         if self.render_mode is None:

@@ -38,6 +38,8 @@ from .dynamics import (
     THETA_DOT,
     _as_batch,
     body_derivatives,
+    body_derivatives_at,
+    pressure_at_core,
 )
 from .params import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 
@@ -56,7 +58,7 @@ class IntegratorSettings:
         rtol, atol: relative and absolute error tolerances of ``"dopri5"`` (per state, rad or rad/s).
     """
 
-    __slots__ = ("method", "h_max", "rtol", "atol")
+    __slots__ = ("method", "code", "h_max", "rtol", "atol")
 
     def __init__(self, method: str = "auto", h_max: float = 2.5e-3, rtol: float = 1e-10, atol: float = 1e-10):
         if method not in METHODS:
@@ -65,6 +67,7 @@ class IntegratorSettings:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"integrator {name} must be a finite number > 0, got {value!r}")
         self.method = method
+        self.code = METHODS[method]
         self.h_max = float(h_max)
         self.rtol = float(rtol)
         self.atol = float(atol)
@@ -107,38 +110,41 @@ def _sector(phi):
 def _rk4_segment(y, v0, dv, torque, stroke, duration, h_max, p):
     """Integrate the body state ``y`` (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
 
-    The rod velocity is v0 + dv·t over the segment. Returns the number of top passes.
+    The rod velocity is v0 + dv·t over the segment, so the pressure at the core is a
+    function of time alone: it is evaluated once per stage time (start, middle, end of each
+    substep) and shared. Returns the number of top passes.
     """
     n = max(1, int(math.ceil(duration / h_max - 1e-9)))
     h = duration / n
     th, thd, ga, gad = y[0], y[1], y[2], y[3]
     sector = _sector(th + ga)
     passes = 0
+    pa, fa = pressure_at_core(torque, v0, stroke, p)
     for k in range(n):
         t0 = k * h
-        va = v0 + dv * t0
-        vm = v0 + dv * (t0 + 0.5 * h)
-        vb = v0 + dv * (t0 + h)
-        a1, b1 = body_derivatives(th, thd, ga, gad, va, stroke, torque, p)
+        pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
+        pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
+        a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, p)
         th2 = th + 0.5 * h * thd
         thd2 = thd + 0.5 * h * a1
         ga2 = ga + 0.5 * h * gad
         gad2 = gad + 0.5 * h * b1
-        a2, b2 = body_derivatives(th2, thd2, ga2, gad2, vm, stroke, torque, p)
+        a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, p)
         th3 = th + 0.5 * h * thd2
         thd3 = thd + 0.5 * h * a2
         ga3 = ga + 0.5 * h * gad2
         gad3 = gad + 0.5 * h * b2
-        a3, b3 = body_derivatives(th3, thd3, ga3, gad3, vm, stroke, torque, p)
+        a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, p)
         th4 = th + h * thd3
         thd4 = thd + h * a3
         ga4 = ga + h * gad3
         gad4 = gad + h * b3
-        a4, b4 = body_derivatives(th4, thd4, ga4, gad4, vb, stroke, torque, p)
+        a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, p)
         th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
         ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
         thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        pa, fa = pb, fb
         new_sector = _sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
@@ -255,11 +261,17 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
     return passes
 
 
+BLOW_UP_RATE = 1e4
+"""A carrier or core rate (rad/s) beyond which the integration is taken to have blown up."""
+
+
 @njit(**_JIT)
 def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     """Advance one robot's state (length-7 array, in place) by ``dt`` seconds at constant ``torque``.
 
-    Returns the number of times the core passed over the top of the pipe.
+    Returns the number of times the core passed over the top of the pipe, or −1 if the
+    integration produced a non-finite state or a rate above `BLOW_UP_RATE`; the state is
+    then left exactly as it was.
     """
     if method == 0:
         method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
@@ -296,6 +308,9 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         remaining -= seg
         if not math.isfinite(y[1]):
             break
+    finite = math.isfinite(y[0]) and math.isfinite(y[2])
+    if not (finite and abs(y[1]) < BLOW_UP_RATE and abs(y[3]) < BLOW_UP_RATE):
+        return -1
     state[THETA] = y[0]
     state[THETA_DOT] = y[1]
     state[GAMMA] = y[2]
@@ -330,15 +345,15 @@ def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_
         torques: (N,) float64 motor torques (N·m), held over the step.
         dt: control step (s).
         param_matrix: (N, K) float64 kernel parameters (see `dynamics.params_matrix`).
-        passes: (N,) int64 array that receives the number of top passes per robot.
+        passes: (N,) int64 array that receives the number of top passes per robot, or −1 where
+            the integration failed (that robot's state is then unchanged).
         settings: the `IntegratorSettings`.
         parallel: force the threaded (True) or serial (False) loop; by default threaded for N ≥ 64.
     """
     if parallel is None:
         parallel = states.shape[0] >= PARALLEL_THRESHOLD
     kernel = _advance_parallel if parallel else _advance_serial
-    kernel(states, torques, dt, param_matrix, METHODS[settings.method], settings.h_max, settings.rtol,
-           settings.atol, passes)
+    kernel(states, torques, dt, param_matrix, settings.code, settings.h_max, settings.rtol, settings.atol, passes)
 
 
 def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SETTINGS):
@@ -352,7 +367,7 @@ def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SE
 
     Returns:
         ``(new_state, top_passes)``: the (N, 7) state and the (N,) number of times each core
-        passed over the top of the pipe.
+        passed over the top of the pipe (−1 where the integration failed and the state was kept).
     """
     single = np.ndim(state) == 1
     states, torques, p = _as_batch(state, torque, params)

@@ -32,7 +32,7 @@ from .params import P_BODY_RADIUS, P_STROKE_LENGTH, FluidRollParams, kernel_para
 from .tasks import DistanceTask, Task
 
 __all__ = [
-    "FluidRollSimulator", "FluidRollNumericalError", "OBSERVATION_NAMES", "OBSERVATION_SCALES",
+    "FluidRollSimulator", "OBSERVATION_NAMES", "OBSERVATION_SCALES",
     "STATE_OPTION_KEYS", "MAX_START_RATE",
 ]
 
@@ -53,14 +53,6 @@ BASE_HIGH = np.array([1.0, 1.0, 10.0, 10.0, 1.0, 10.0, 1.0], dtype=np.float32)
 STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot")
 MAX_START_RATE = 50.0
 """Largest |θ̇(0)| and |γ̇(0)| (rad/s) that ``reset(options={"state": ...})`` accepts."""
-
-MAX_RATE = float(BASE_HIGH[2]) * THETA_DOT_SCALE
-"""A rate (rad/s) beyond which the integration is taken to have blown up."""
-
-
-class FluidRollNumericalError(ArithmeticError):
-    """The integration produced a non-finite or exploding state; the step was undone."""
-
 
 @njit(**_JIT)
 def _observe(states, param_matrix, low, high, out):
@@ -194,31 +186,25 @@ class FluidRollSimulator:
             actions: (N,) float64 actions in [-1, 1] (already validated and clipped).
 
         Returns:
-            ``(rewards, terminated, reward_terms)``: (N,) float64, (N,) bool and a dict of
-            (N,) arrays, one per named reward term.
-
-        Raises:
-            FluidRollNumericalError: the integration blew up; the states are left as they were.
+            ``(rewards, terminated, reward_terms, failed)``: (N,) float64 rewards, (N,) bool
+            terminations, a dict of (N,) arrays (one per named reward term) and an (N,) bool
+            mask of the robots whose integration failed (non-finite or exploding state). A
+            failed robot's step is undone: its state and clock stay as they were.
         """
-        before = self.states.copy()
-        prev_theta = before[:, THETA]
+        prev_theta = self.states[:, THETA].copy()
         torques = actions * self.max_torque
         advance_inplace(self.states, torques, self.dt, self.param_matrix, self._passes, self.integrator)
-        rates = self.states[:, (THETA_DOT, GAMMA_DOT)]
-        if not (np.isfinite(self.states).all() and np.abs(rates).max() < MAX_RATE):
-            bad = self.states.copy()
-            self.states[:] = before
-            raise FluidRollNumericalError(
-                "the integration produced a non-finite or exploding state "
-                f"(|rate| > {MAX_RATE} rad/s) from state {before.tolist()} at torque {torques.tolist()} N·m: "
-                f"{bad.tolist()}; the step was undone. Check the parameters for extreme values."
-            )
-        self.time += self.dt
+        failed = self._passes < 0
+        if failed.any():
+            self.time += np.where(failed, 0.0, self.dt)
+            self.circulations += np.where(failed, 0, self._passes)
+        else:
+            self.time += self.dt
+            self.circulations += self._passes
         self.motor_torque[:] = torques
-        self.circulations += self._passes
         terms = self.task.reward_terms(self, prev_theta, actions)
         rewards = sum(terms.values())
-        return rewards, self.task.terminated(self), terms
+        return rewards, self.task.terminated(self), terms, failed
 
     # -- views -----------------------------------------------------------------------
     def observations(self) -> np.ndarray:
