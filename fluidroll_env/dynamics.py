@@ -22,35 +22,32 @@ import numpy as np
 from numba import njit
 
 from .params import (
-    P_APPARENT_MASS,
-    P_AREA_EXTEND,
-    P_AREA_RETRACT,
-    P_BEND_LOSS,
-    P_BODY_INERTIA,
-    P_BODY_MASS,
-    P_BODY_RADIUS,
-    P_CORE_AREA,
-    P_CORE_DIAMETER,
-    P_CORE_MASS,
-    P_DENSITY,
-    P_DRAG,
+    P_BEND_TERM,
+    P_DRAG_GAIN,
     P_EXPANSION_LOSS,
-    P_FORCE_HEAD_LOSS,
-    P_GRAVITY,
-    P_INJECTION_AREA,
-    P_INJECTION_LINE_DIAMETER,
-    P_INJECTION_LINE_HEIGHT,
-    P_INJECTION_LINE_LENGTH,
-    P_INJECTION_PORT_ANGLE,
+    P_FLUID_DENSITY,
+    P_GRAVITY_TORQUE,
+    P_HEAD_GAIN,
+    P_IL_LENGTH_RATIO,
+    P_IL_SPEED_EXTEND,
+    P_IL_SPEED_RETRACT,
+    P_INERTIA_A,
+    P_INERTIA_B,
+    P_INERTIA_C,
+    P_LOSS_ARM,
     P_PIPE_LENGTH,
-    P_PIPE_PORT_HEIGHT,
-    P_PIPE_RADIUS,
+    P_PIPE_SPEED_EXTEND,
+    P_PIPE_SPEED_RETRACT,
+    P_PRESSURE_ARM,
+    P_PRESSURE_GAIN_EXTEND,
+    P_PRESSURE_GAIN_RETRACT,
     P_PUMP_REYNOLDS,
+    P_RE_CORE_GAIN,
+    P_RE_IL_GAIN,
+    P_RE_PUMP_GAIN,
     P_REYNOLDS_MIN,
     P_ROD_GAIN,
-    P_SCREW_EFFICIENCY,
-    P_SCREW_LEAD,
-    P_VISCOSITY,
+    P_STATIC_PRESSURE,
     FluidRollParams,
     kernel_parameters,
 )
@@ -70,50 +67,40 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 def pressure_at_core(torque, rod_velocity, stroke, p):
     """P_p, the fluid pressure entering the main pipe (Pa), Eqs. (9), (16)–(17).
 
-    Also returns V_p, the pump-driven flow speed in the main pipe (m/s).
+    Also returns V_p, the pump-driven flow speed in the main pipe (m/s). With V_cl = |V_L|,
+    V_il = V_cl A_cl / A_il, V_p = V_cl A_cl / A_c and h_il = 0, Eq. (16) collapses to
+    P_p = P_cl + ρ/2 (V_cl² − V_p²) + ρ g (Z_il − Z_p (1 − cos γ_il)) − ρ g h_p.
     """
-    area_cyl = p[P_AREA_EXTEND] if stroke > 0.0 else p[P_AREA_RETRACT]
-    area_il = p[P_INJECTION_AREA]
-    rho = p[P_DENSITY]
-    g = p[P_GRAVITY]
+    if stroke > 0.0:
+        gain, il_speed, pipe_speed = p[P_PRESSURE_GAIN_EXTEND], p[P_IL_SPEED_EXTEND], p[P_PIPE_SPEED_EXTEND]
+    else:
+        gain, il_speed, pipe_speed = p[P_PRESSURE_GAIN_RETRACT], p[P_IL_SPEED_RETRACT], p[P_PIPE_SPEED_RETRACT]
     v_cl = abs(rod_velocity)  # cylinder fluid speed = rod speed
-    v_il = v_cl * area_cyl / area_il  # continuity
-    v_p = v_il * area_il / p[P_CORE_AREA]
-    p_cl = 2.0 * math.pi * abs(torque) * p[P_SCREW_EFFICIENCY] / (p[P_SCREW_LEAD] * area_cyl)
-    re_il = p[P_INJECTION_LINE_LENGTH] * v_il * rho / p[P_VISCOSITY]
+    v_il = v_cl * il_speed  # continuity
+    v_p = v_cl * pipe_speed
+    re_il = p[P_RE_IL_GAIN] * v_il
     f_il = 0.316 / math.sqrt(math.sqrt(max(re_il, p[P_REYNOLDS_MIN])))  # Blasius, 0.316 / Re^0.25
-    h_p = v_il * v_il / (2.0 * g) * (
-        f_il * p[P_INJECTION_LINE_LENGTH] / p[P_INJECTION_LINE_DIAMETER] + p[P_EXPANSION_LOSS]
-    )  # Eq. (17)
-    p_il = p_cl + 0.5 * rho * (v_cl * v_cl - v_il * v_il)  # Eq. (16), h_il = 0
-    p_p = p_il + 0.5 * rho * (v_il * v_il - v_p * v_p) + rho * g * (
-        p[P_INJECTION_LINE_HEIGHT]
-        - p[P_PIPE_PORT_HEIGHT] * (1.0 - math.cos(p[P_INJECTION_PORT_ANGLE]))
-        - h_p
-    )
+    rho = p[P_FLUID_DENSITY]
+    head_loss = 0.5 * rho * v_il * v_il * (f_il * p[P_IL_LENGTH_RATIO] + p[P_EXPANSION_LOSS])  # ρ g h_p, Eq. (17)
+    p_p = gain * abs(torque) + 0.5 * rho * (v_cl * v_cl - v_p * v_p) + p[P_STATIC_PRESSURE] - head_loss
     return p_p, v_p
 
 
 @njit(**_JIT)
 def loss_coefficient(gamma_dot, pump_flow_speed, p):
-    """k_loss of Eq. (21): head loss plus drag, per ½ r² γ̇|γ̇| (kg/m or, for "paper", as printed).
+    """k_loss of Eq. (21): head loss plus drag, the factor of ½ r² γ̇|γ̇| in the core's loss force.
 
     The pipe's Reynolds number uses the core's speed r|γ̇| (``pipe_reynolds_speed="core"``)
-    or the pump-driven flow V_p (``"pump"``), Eqs. (13)–(14).
+    or the pump-driven flow V_p (``"pump"``), Eqs. (13)–(14). The head is turned into a force
+    as the paper prints it (÷ D_c g) or dimensionally (× ρ_f A_c / D_c, erratum E3).
     """
-    rho = p[P_DENSITY]
     if p[P_PUMP_REYNOLDS] > 0.5:
-        v_re = pump_flow_speed
+        re_p = p[P_RE_PUMP_GAIN] * pump_flow_speed
     else:
-        v_re = p[P_PIPE_RADIUS] * abs(gamma_dot)
-    re_p = p[P_PIPE_LENGTH] * v_re * rho / p[P_VISCOSITY]
+        re_p = p[P_RE_CORE_GAIN] * abs(gamma_dot)
     f_p = 64.0 / max(re_p, p[P_REYNOLDS_MIN])  # laminar
-    # f_p·L'_P with L'_P = L_P + K_b D_c / f_p, Eq. (14), written without dividing by f_p.
-    f_lp = f_p * p[P_PIPE_LENGTH] + p[P_BEND_LOSS] * p[P_CORE_DIAMETER]
-    drag = p[P_DRAG] * rho * p[P_CORE_AREA]
-    if p[P_FORCE_HEAD_LOSS] > 0.5:
-        return f_lp * rho * p[P_CORE_AREA] / p[P_CORE_DIAMETER] + drag  # head × ρ_f g A_c (E3)
-    return f_lp / (p[P_CORE_DIAMETER] * p[P_GRAVITY]) + drag  # the paper's Eq. (21)
+    f_lp = f_p * p[P_PIPE_LENGTH] + p[P_BEND_TERM]  # f_p L'_P, L'_P = L_P + K_b D_c / f_p, Eq. (14)
+    return f_lp * p[P_HEAD_GAIN] + p[P_DRAG_GAIN]
 
 
 @njit(**_JIT)
@@ -123,10 +110,9 @@ def torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p):
     The pressure term carries the drive sign (positive T_m pushes towards −γ);
     the loss term always opposes γ̇ (erratum E1). sign(0) = +1.
     """
-    r = p[P_PIPE_RADIUS]
     drive = 1.0 if torque >= 0.0 else -1.0
     k_loss = loss_coefficient(gamma_dot, pump_flow_speed, p)
-    return -drive * r * pressure * p[P_CORE_AREA] - 0.5 * r * r * r * k_loss * gamma_dot * abs(gamma_dot)
+    return -drive * p[P_PRESSURE_ARM] * pressure - p[P_LOSS_ARM] * k_loss * gamma_dot * abs(gamma_dot)
 
 
 @njit(**_JIT)
@@ -138,27 +124,26 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
 
 @njit(**_JIT)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
-    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) with torque τ_γ on the core."""
-    m_c = p[P_CORE_MASS]
-    big_r = p[P_BODY_RADIUS]
-    r = p[P_PIPE_RADIUS]
+    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) with torque τ_γ on the core.
+
+    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G, with
+    M11 = M22 = m_c r² − m_c R r c, M12 = m_c r², M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r²,
+    N21 = m_c R r φ̇² sin φ, G = m' g r sin φ; the determinant is always negative.
+    """
     phi = theta + gamma
     c = math.cos(phi)
     sn = math.sin(phi)
     phi_dot = theta_dot + gamma_dot
-    m11 = m_c * r * r - m_c * big_r * r * c  # = M22
-    m12 = m_c * r * r
-    m21 = (
-        p[P_BODY_MASS] * big_r * big_r + p[P_BODY_INERTIA] + m_c * big_r * big_r
-        - 2.0 * m_c * big_r * r * c + m_c * r * r
-    )
-    n21 = m_c * big_r * r * phi_dot * phi_dot * sn
-    grav = p[P_APPARENT_MASS] * p[P_GRAVITY] * r * sn  # apparent mass, Eq. (22)
+    a = p[P_INERTIA_A]
+    b = p[P_INERTIA_B]
+    m11 = a - b * c  # = M22
+    m21 = p[P_INERTIA_C] - 2.0 * b * c
+    grav = p[P_GRAVITY_TORQUE] * sn  # apparent mass, Eq. (22)
     b1 = tau_gamma - grav  # row of γ
-    b2 = -n21 - grav  # row of θ
-    det = m11 * m11 - m12 * m21  # < 0 always
-    theta_ddot = (b1 * m11 - m12 * b2) / det
-    gamma_ddot = (m11 * b2 - m21 * b1) / det
+    b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
+    inv_det = 1.0 / (m11 * m11 - a * m21)
+    theta_ddot = (b1 * m11 - a * b2) * inv_det
+    gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
     return theta_ddot, gamma_ddot
 
 

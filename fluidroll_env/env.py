@@ -15,22 +15,26 @@ from .tasks import DistanceTask, Task
 __all__ = ["FluidRollEnv", "validate_actions"]
 
 
-def validate_actions(action, num: int) -> np.ndarray:
-    """Check and clip actions: returns an (num,) float64 array in [-1, 1].
+def validate_actions(action, num_envs: int | None = None) -> np.ndarray:
+    """Check and clip actions; returns a float64 array in [-1, 1] of shape (1,) or (num_envs,).
 
-    Raises ``ValueError`` naming the action for a wrong shape, a non-numeric dtype, or a
-    NaN or infinite entry. Finite values outside [-1, 1] are clipped.
+    A single env (``num_envs=None``) takes shape (1,) (or a scalar); a vector env of N takes
+    (N, 1) (or (N,)). Raises ``ValueError`` naming the action for a wrong shape, a
+    non-numeric dtype, or a NaN or infinite entry. Finite values outside [-1, 1] are clipped.
     """
     try:
         a = np.asarray(action)
     except Exception as exc:  # ragged lists and the like
-        raise ValueError(f"action must be an array of {num} number(s), got {action!r}") from exc
+        raise ValueError(f"action must be an array of numbers, got {action!r}") from exc
     if a.dtype.kind not in "fiu":
         raise ValueError(f"action must be real numbers (float or int), got dtype {a.dtype} in {action!r}")
-    if a.size != num or a.ndim > 2 or (num == 1 and a.ndim > 1):
-        expected = "(1,)" if num == 1 else f"({num}, 1)"
+    if num_envs is None:
+        ok, expected, n = a.shape in ((1,), ()), "(1,)", 1
+    else:
+        ok, expected, n = a.shape in ((num_envs, 1), (num_envs,)), f"({num_envs}, 1)", num_envs
+    if not ok:
         raise ValueError(f"action must have shape {expected}, got shape {a.shape}: {action!r}")
-    a = a.astype(np.float64).reshape(num)
+    a = a.astype(np.float64).reshape(n)
     if not np.isfinite(a).all():
         raise ValueError(f"action must be finite, got {action!r}; the environment state was not changed")
     return np.clip(a, -1.0, 1.0)
@@ -230,10 +234,10 @@ class FluidRollEnv(gym.Env):
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
             value = float(action[0])
             if value != value or value in (math.inf, -math.inf):
-                validate_actions(action, 1)  # raises, naming the action
+                validate_actions(action)  # raises, naming the action
             self._action[0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)
         else:
-            self._action[:] = validate_actions(action, 1)
+            self._action[:] = validate_actions(action)
         rewards, terminated, terms, failed = self.sim.step(self._action)
         self._last_terms = {k: float(v[0]) for k, v in terms.items()}
         numerical_error = bool(failed[0])

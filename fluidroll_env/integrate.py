@@ -22,9 +22,11 @@ a batch of one. The compiled kernels are shared by every environment class.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .dynamics import (
     _JIT,
@@ -327,14 +329,27 @@ def _advance_serial(states, torques, dt, p, method, h_max, rtol, atol, passes):
         passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
 
 
-@njit(parallel=True, **_JIT)
-def _advance_parallel(states, torques, dt, p, method, h_max, rtol, atol, passes):
-    for i in prange(states.shape[0]):
-        passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
+def _worker_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
-PARALLEL_THRESHOLD = 64
-"""Batches at least this large are stepped by a multi-threaded loop (identical results)."""
+PARALLEL_THRESHOLD = 512
+"""Batches at least this large are split over a thread pool (one thread per core); the
+compiled loop releases the GIL, and every robot's arithmetic is the same either way."""
+
+_pool: ThreadPoolExecutor | None = None
+_pool_pid: int | None = None
+
+
+def _thread_pool() -> ThreadPoolExecutor:
+    global _pool, _pool_pid
+    if _pool is None or _pool_pid != os.getpid():  # a forked child needs its own threads
+        _pool = ThreadPoolExecutor(max_workers=_worker_count(), thread_name_prefix="fluidroll")
+        _pool_pid = os.getpid()
+    return _pool
 
 
 def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_SETTINGS, parallel=None):
@@ -348,12 +363,28 @@ def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_
         passes: (N,) int64 array that receives the number of top passes per robot, or −1 where
             the integration failed (that robot's state is then unchanged).
         settings: the `IntegratorSettings`.
-        parallel: force the threaded (True) or serial (False) loop; by default threaded for N ≥ 64.
+        parallel: split the batch over one thread per core (True) or not (False); by default
+            only for N ≥ `PARALLEL_THRESHOLD` on a machine with several cores.
     """
+    n = states.shape[0]
+    workers = _worker_count()
     if parallel is None:
-        parallel = states.shape[0] >= PARALLEL_THRESHOLD
-    kernel = _advance_parallel if parallel else _advance_serial
-    kernel(states, torques, dt, param_matrix, settings.code, settings.h_max, settings.rtol, settings.atol, passes)
+        parallel = n >= PARALLEL_THRESHOLD and workers > 1
+    args = (settings.code, settings.h_max, settings.rtol, settings.atol)
+    if not parallel:
+        _advance_serial(states, torques, dt, param_matrix, *args, passes)
+        return
+    # A few chunks per thread even out robots whose steps cost more (reversals, adaptive steps).
+    bounds = np.linspace(0, n, min(n, 2 * workers) + 1).astype(int)
+    futures = [
+        _thread_pool().submit(
+            _advance_serial, states[a:b], torques[a:b], dt, param_matrix[a:b], *args, passes[a:b]
+        )
+        for a, b in zip(bounds[:-1], bounds[1:])
+        if b > a
+    ]
+    for future in futures:
+        future.result()
 
 
 def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SETTINGS):

@@ -14,7 +14,6 @@ import os
 import numpy as np
 
 from .dynamics import GAMMA, THETA
-from .params import P_BODY_RADIUS, P_CORE_DIAMETER, P_PIPE_RADIUS
 
 WIDTH, HEIGHT = 600, 400
 PIXELS_PER_METRE = 700.0
@@ -65,8 +64,8 @@ class Renderer:
         """Draw robot ``row`` of ``sim``; returns an (H, W, 3) uint8 frame in ``"rgb_array"`` mode."""
         pg = self.pygame
         surf = self.surface
-        p = sim.param_matrix[row]
-        big_r, r, d_core = p[P_BODY_RADIUS], p[P_PIPE_RADIUS], p[P_CORE_DIAMETER]
+        p = sim.row_params[row]
+        big_r, r, d_core = p.body_radius, p.pipe_radius, p.core_diameter
         theta = float(sim.states[row, THETA])
         phi = theta + float(sim.states[row, GAMMA])
         x = big_r * theta

@@ -1,0 +1,167 @@
+"""Speed and accuracy of FluidRoll on this machine: prints a Markdown table.
+
+    python benchmarks/speed.py [--steps 20000] [--repeats 3]
+
+Rates are env-steps per second, the best of ``--repeats`` runs, all measured in
+this one process so that their ratios are comparable:
+
+* the single env ``gym.make("FluidRoll-v0")`` (with its default wrappers) beside
+  ``gym.make("Pendulum-v1")`` on the same action sequence, chosen so that the core
+  circulates part of the time;
+* the native vector env at N = 1, 64, 1024, 4096, beside Gymnasium's
+  ``SyncVectorEnv`` over the single env at N = 64;
+* the SB3 adapter (``FluidRollVecEnv``) at N = 64 and 1024;
+* the accuracy of θ and γ at 4 s against the scipy reference (DOP853, rtol 1e-12,
+  exact reversal events) for every model variant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
+from fluidroll_env import FluidRollParams
+from fluidroll_env.sb3 import FluidRollVecEnv
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+import reference  # noqa: E402
+
+
+def action_sequence(steps: int, seed: int = 0) -> np.ndarray:
+    """Episodes of 200 steps alternating a circulating drive (0.7 ± 0.2) and random actions."""
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1.0, 1.0, (steps, 1))
+    episode = np.arange(steps) // 200
+    drive = episode % 2 == 0
+    actions[drive] = 0.7 + 0.2 * rng.uniform(-1.0, 1.0, (int(drive.sum()), 1))
+    return actions.astype(np.float32)
+
+
+def single_env_rate(env, actions: np.ndarray, scale: float = 1.0) -> tuple[float, float]:
+    """Steps/s of one env on ``actions``; also the fraction of steps with the core in the upper half."""
+    env.reset(seed=0)
+    upper = 0
+    start = time.perf_counter()
+    for a in actions * scale:
+        _, _, terminated, truncated, info = env.step(a)
+        upper += bool(info.get("upper_hemisphere", False))
+        if terminated or truncated:
+            env.reset()
+    return len(actions) / (time.perf_counter() - start), upper / len(actions)
+
+
+def vector_rate(envs, n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps/s of a Gymnasium vector env of ``n`` sub-envs over ``steps`` batched steps."""
+    rng = np.random.default_rng(seed)
+    batches = [rng.uniform(-1, 1, (n, 1)).astype(np.float32) for _ in range(min(steps, 50))]
+    envs.reset(seed=0)
+    start = time.perf_counter()
+    for k in range(steps):
+        envs.step(batches[k % len(batches)])
+    return n * steps / (time.perf_counter() - start)
+
+
+def sb3_rate(n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps/s of the SB3 adapter."""
+    rng = np.random.default_rng(seed)
+    batches = [rng.uniform(-1, 1, (n, 1)).astype(np.float32) for _ in range(min(steps, 50))]
+    venv = FluidRollVecEnv(n, seed=0)
+    venv.reset()
+    start = time.perf_counter()
+    for k in range(steps):
+        venv.step(batches[k % len(batches)])
+    return n * steps / (time.perf_counter() - start)
+
+
+def best(fn, repeats: int):
+    results = [fn() for _ in range(repeats)]
+    return max(results, key=lambda r: r if np.isscalar(r) else r[0])
+
+
+def accuracy_rows() -> list[tuple[str, str, float, float]]:
+    """Largest |θ − θ_ref| and |γ − γ_ref| at 4 s per model variant, over three inputs."""
+    rng = np.random.default_rng(1)
+    inputs = {
+        "const 0.25": np.full(200, 0.25e-3),
+        "const 0.35": np.full(200, 0.35e-3),
+        "random": rng.uniform(-1, 1, 200) * 0.4e-3,
+    }
+    rows = []
+    for speed in ("core", "pump"):
+        for head in ("paper", "force"):
+            params = FluidRollParams(pipe_reynolds_speed=speed, head_loss=head)
+            env = gym.make("FluidRoll-v0", params=params, reset_noise_scale=0.0)
+            err_theta = err_gamma = 0.0
+            for torques in inputs.values():
+                ref, _, _ = reference.simulate(torques, pipe_reynolds_speed=speed, head_loss=head)
+                env.reset(seed=0)
+                for t in torques:
+                    _, _, _, _, info = env.step(np.array([t / 0.4e-3], dtype=np.float32))
+                err_theta = max(err_theta, abs(info["theta"] - ref[-1, 0]))
+                err_gamma = max(err_gamma, abs(info["gamma"] - ref[-1, 2]))
+            rows.append((speed, head, err_theta, err_gamma))
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20000, help="single-env steps per measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="measurements per figure (the best is kept)")
+    parser.add_argument("--no-accuracy", action="store_true", help="skip the comparison with the scipy reference")
+    args = parser.parse_args(argv)
+
+    actions = action_sequence(args.steps)
+    fluid = gym.make("FluidRoll-v0")
+    pendulum = gym.make("Pendulum-v1")
+    single_env_rate(fluid, actions[:500])  # compile and warm up
+    single_env_rate(pendulum, actions[:500], 2.0)
+    pairs = []
+    for _ in range(args.repeats):  # interleave so that both see the same machine load
+        pairs.append((single_env_rate(fluid, actions), single_env_rate(pendulum, actions, 2.0)))
+    (fluid_rate, upper), _ = max(pairs, key=lambda p: p[0][0])
+    pendulum_rate = max(p[1][0] for p in pairs)
+
+    vec_rates = {}
+    for n in (1, 64, 1024, 4096):
+        envs = gym.make_vec("FluidRoll-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        steps = max(20, args.steps // max(n, 1) * 4) if n > 1 else args.steps
+        vector_rate(envs, n, 5)
+        vec_rates[n] = best(lambda envs=envs, n=n, steps=steps: vector_rate(envs, n, steps), args.repeats)
+    sync = gym.make_vec("FluidRoll-v0", num_envs=64, vectorization_mode="sync")
+    sync_rate = best(lambda: vector_rate(sync, 64, max(20, args.steps // 64)), args.repeats)
+    sb3_rates = {n: best(lambda n=n: sb3_rate(n, max(20, args.steps // n * 4)), args.repeats) for n in (64, 1024)}
+
+    print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}")
+    print()
+    print("| what | env-steps/s |")
+    print("| --- | ---: |")
+    print(f"| FluidRoll-v0 single env (gym.make, core in the upper half {upper:.0%} of steps) | {fluid_rate:,.0f} |")
+    print(f"| Pendulum-v1 single env (gym.make, same actions) | {pendulum_rate:,.0f} |")
+    for n, rate in vec_rates.items():
+        print(f"| FluidRollVectorEnv, N = {n} | {rate:,.0f} |")
+    print(f"| SyncVectorEnv over FluidRoll-v0, N = 64 | {sync_rate:,.0f} |")
+    for n, rate in sb3_rates.items():
+        print(f"| SB3 adapter FluidRollVecEnv, N = {n} | {rate:,.0f} |")
+    print()
+    print(f"single env / Pendulum-v1: {fluid_rate / pendulum_rate:.2f}x (bar: 0.5x)")
+    print(f"vector env N=1024 / SyncVectorEnv N=64: {vec_rates[1024] / sync_rate:.1f}x (bar: 20x)")
+    if not args.no_accuracy:
+        print()
+        print("Accuracy at 4 s against the scipy reference (max over const 0.25, const 0.35 mN·m and random actions):")
+        print()
+        print("| pipe_reynolds_speed | head_loss | max abs error θ (rad) | max abs error γ (rad) |")
+        print("| --- | --- | ---: | ---: |")
+        for speed, head, et, eg in accuracy_rows():
+            print(f"| {speed} | {head} | {et:.1e} | {eg:.1e} |")
+
+
+if __name__ == "__main__":
+    main()
