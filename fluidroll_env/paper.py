@@ -389,10 +389,25 @@ def _rate_label(rate: float) -> str:
     return f"{rate:.3g}".replace("-", "−")
 
 
+class _NoBar:
+    """Stands in for a tqdm bar when no progress is shown (so tqdm is needed only for the bar)."""
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def set_postfix_str(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def _progress_bar(total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc="paper study", unit="run", disable=not enabled, leave=False)
+    return tqdm(total=total, desc="paper study", unit="run", leave=False)
 
 
 def simulate_study(params=None, *, torques: Sequence[float] = PAPER_TORQUES_MNM,
