@@ -21,6 +21,10 @@ DEFAULTS = dict(
     Z_il=0.0, Z_p=0.0, Re_min=1.0, reynolds="core", head_loss="paper",
 )
 
+# Every model variant, as (pipe_reynolds_speed, head_loss), and a test id for each.
+VARIANTS = [("core", "paper"), ("core", "force"), ("pump", "paper"), ("pump", "force")]
+VARIANT_IDS = [f"{speed}-{loss}" for speed, loss in VARIANTS]
+
 # Map from the package's parameter names to the symbols above.
 NAMES = dict(
     body_mass="M_b", core_mass="m_c", body_radius="R", pipe_radius="r", body_inertia="I_b",
@@ -129,3 +133,21 @@ def simulate(torques, dt=0.02, x0=None, **overrides):
         x, stroke = _run_interval(x, stroke, float(torque), k * dt, (k + 1) * dt, c, n_top)
         out.append(x.copy())
     return np.array(out), stroke, n_top[0]
+
+
+def mechanical_energy(x, **overrides) -> np.ndarray:
+    """E_k + m' g r (1 − cos φ) of Eq. (3), from the state rows (θ, θ̇, γ, γ̇, ...) (J).
+
+    The core's speed is expanded from Eq. (1):
+    |V_c|² = R² θ̇² − 2 R r θ̇ φ̇ cos φ + r² φ̇², with φ = θ + γ.
+    """
+    c = symbols(**overrides)
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    theta, theta_dot, gamma, gamma_dot = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+    phi = theta + gamma
+    phi_dot = theta_dot + gamma_dot
+    R, r = c["R"], c["r"]
+    m_app = c["m_c"] - c["rho"] * 4.0 * math.pi * (R - r) ** 3 / 3.0
+    core_speed_sq = R**2 * theta_dot**2 - 2.0 * R * r * theta_dot * phi_dot * np.cos(phi) + r**2 * phi_dot**2
+    kinetic = 0.5 * c["M_b"] * R**2 * theta_dot**2 + 0.5 * c["I_b"] * theta_dot**2 + 0.5 * c["m_c"] * core_speed_sq
+    return kinetic + m_app * c["g"] * r * (1.0 - np.cos(phi))

@@ -1,0 +1,88 @@
+"""Shared fixtures of the FluidRoll test suite: building environments and running episodes."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
+
+# The info entries an `Episode` keeps as arrays.
+TRACE_KEYS = (
+    "theta", "theta_dot", "gamma", "gamma_dot", "rod_position", "rod_velocity", "stroke", "x", "time",
+    "motor_torque", "circulations", "upper_hemisphere",
+)
+
+
+class Episode:
+    """The record of one episode: info entries at every control instant (reset included)."""
+
+    def __init__(self, infos, observations, rewards, terminated, truncated):
+        self.infos = infos
+        self.observations = np.array(observations)
+        self.rewards = np.array(rewards, dtype=float)
+        self.terminated = list(terminated)
+        self.truncated = list(truncated)
+        self.traces = {k: np.array([info[k] for info in infos]) for k in TRACE_KEYS}
+
+    def __getitem__(self, key):
+        return self.traces[key]
+
+    @property
+    def body(self) -> np.ndarray:
+        """(steps + 1, 4) array of θ, θ̇, γ, γ̇ at every control instant."""
+        return np.stack([self.traces[k] for k in ("theta", "theta_dot", "gamma", "gamma_dot")], axis=1)
+
+
+def run_actions(env, actions, state=None, seed=None, reset=True) -> Episode:
+    """Reset ``env`` (exact start ``state`` unless None) and apply ``actions`` one per step."""
+    infos, observations, rewards, terminated, truncated = [], [], [], [], []
+    if reset:
+        options = None if state is None else {"state": dict(state)}
+        obs, info = env.reset(seed=seed, options=options)
+        infos.append(info)
+        observations.append(obs)
+    for action in actions:
+        obs, reward, term, trunc, info = env.step(np.asarray(action, dtype=np.float32).reshape(1))
+        infos.append(info)
+        observations.append(obs)
+        rewards.append(reward)
+        terminated.append(term)
+        truncated.append(trunc)
+    return Episode(infos, observations, rewards, terminated, truncated)
+
+
+@pytest.fixture
+def make_env():
+    """A factory of ``gym.make("FluidRoll-v0", ...)`` environments (noise-free by default), closed afterwards."""
+    envs = []
+
+    def factory(params=None, **kwargs):
+        kwargs.setdefault("reset_noise_scale", 0.0)
+        if params is not None:
+            kwargs["params"] = params
+        env = gym.make("FluidRoll-v0", **kwargs)
+        envs.append(env)
+        return env
+
+    yield factory
+    for env in envs:
+        env.close()
+
+
+@pytest.fixture
+def rollout():
+    """`run_actions`: reset an env to an exact start and step it through a sequence of actions."""
+    return run_actions
+
+
+@pytest.fixture
+def constant_run(make_env, rollout):
+    """Run the default model (or ``params``) for 200 steps at a constant torque (N·m) from the rest state."""
+
+    def run(torque, params=None, steps=200, **kwargs):
+        env = make_env(params, max_torque=abs(torque), **kwargs)
+        return rollout(env, np.full((steps, 1), np.sign(torque)), state={})
+
+    return run
