@@ -1,0 +1,18 @@
+# PPO hyper-parameters per env id, in rl-baselines3-zoo's format.
+# Used by `python train.py --algo ppo` and by `python -m rl_zoo3.train --algo ppo -conf agents/hyperparams/ppo.yml`.
+
+FluidRoll-v0:
+  n_envs: 16
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"

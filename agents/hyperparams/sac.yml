@@ -1,0 +1,17 @@
+# SAC hyper-parameters per env id, in rl-baselines3-zoo's format.
+# Used by `python train.py --algo sac` and by `python -m rl_zoo3.train --algo sac -conf agents/hyperparams/sac.yml`.
+
+FluidRoll-v0:
+  n_envs: 4
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 200000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.99
+  tau: 0.01
+  train_freq: 4
+  gradient_steps: 4
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"

@@ -1,0 +1,152 @@
+"""Hyper-parameter files in rl-baselines3-zoo's format, and ``key:value`` command-line pairs.
+
+A file ``agents/hyperparams/<algo>.yml`` maps env ids (or ``default``) to the
+algorithm's keyword arguments plus the zoo's own keys: ``n_envs``,
+``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``, and for off-policy
+algorithms ``noise_type``/``noise_std``. ``lin_<x>`` values of
+``learning_rate`` and ``clip_range`` are linear schedules from x to 0, and
+``policy_kwargs`` may be a string such as ``"dict(net_arch=[64, 64])"``, as in
+the zoo. The same files therefore drive ``python train.py`` and
+``python -m rl_zoo3.train``.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["HyperparamError", "load_hyperparams", "prepare_hyperparams", "parse_key_values"]
+
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std")
+UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
+
+
+class HyperparamError(ValueError):
+    """A hyper-parameter file or value is malformed; the message names the file or key."""
+
+
+def load_hyperparams(path: str, env_id: str) -> dict:
+    """The entry for ``env_id`` (or ``default``) of the zoo-format YAML file ``path``."""
+    if not os.path.isfile(path):
+        raise HyperparamError(f"hyper-parameter file {path} does not exist")
+    try:
+        with open(path, encoding="utf-8") as f:
+            table = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise HyperparamError(f"hyper-parameter file {path} is not valid YAML{line}: {exc}") from None
+    if not isinstance(table, dict):
+        raise HyperparamError(f"hyper-parameter file {path} must map env ids to settings, got {type(table).__name__}")
+    entry = table.get(env_id, table.get("default"))
+    if entry is None:
+        raise HyperparamError(
+            f"hyper-parameter file {path} has no entry for {env_id!r} and no 'default'; "
+            f"entries: {sorted(table)}"
+        )
+    if not isinstance(entry, dict):
+        raise HyperparamError(f"entry {env_id!r} of {path} must be a mapping of settings, got {entry!r}")
+    return dict(entry)
+
+
+def _linear_schedule(initial: float):
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+def _eval_policy_kwargs(text: str) -> dict:
+    """Evaluate a zoo-style ``policy_kwargs`` string with only ``dict``, ``nn`` and ``np`` in scope."""
+    import torch.nn as nn
+
+    namespace = {"__builtins__": {}, "dict": dict, "list": list, "tuple": tuple, "nn": nn, "np": np,
+                 "True": True, "False": False, "None": None}
+    try:
+        value = eval(text, namespace)  # noqa: S307 - restricted namespace, as rl-baselines3-zoo does
+    except Exception as exc:
+        raise HyperparamError(f"policy_kwargs {text!r} cannot be evaluated: {exc}") from None
+    if not isinstance(value, dict):
+        raise HyperparamError(f"policy_kwargs must evaluate to a dict, got {value!r}")
+    return value
+
+
+def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters") -> dict[str, Any]:
+    """Split a zoo entry into the zoo's keys and the algorithm's keyword arguments.
+
+    Returns a dict with ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``
+    and ``algo_kwargs`` (ready for the SB3 constructor, schedules and noise objects built).
+    """
+    entry = dict(entry)
+    bad = sorted(set(entry) & set(UNSUPPORTED_KEYS))
+    if bad:
+        raise HyperparamError(f"{source}: {bad} are not supported by FluidRoll's trainer (its envs need no wrappers)")
+    out = {
+        "n_envs": int(entry.pop("n_envs", 1)),
+        "n_timesteps": int(float(entry.pop("n_timesteps", 1e6))),
+        "policy": entry.pop("policy", "MlpPolicy"),
+        "normalize": entry.pop("normalize", False),
+        "env_kwargs": dict(entry.pop("env_kwargs", None) or {}),
+    }
+    if out["n_envs"] < 1 or out["n_timesteps"] < 1:
+        raise HyperparamError(
+            f"{source}: n_envs and n_timesteps must be positive, got {out['n_envs']}, {out['n_timesteps']}"
+        )
+    if isinstance(out["normalize"], str):
+        raise HyperparamError(f"{source}: normalize must be true or false, got {out['normalize']!r}")
+    noise_type = entry.pop("noise_type", None)
+    noise_std = float(entry.pop("noise_std", 0.1))
+    for key in ("learning_rate", "clip_range"):
+        value = entry.get(key)
+        if isinstance(value, str):
+            if not value.startswith("lin_"):
+                raise HyperparamError(f"{source}: {key} must be a number or 'lin_<number>', got {value!r}")
+            try:
+                entry[key] = _linear_schedule(float(value[4:]))
+            except ValueError:
+                raise HyperparamError(f"{source}: {key} must be a number or 'lin_<number>', got {value!r}") from None
+    if isinstance(entry.get("policy_kwargs"), str):
+        entry["policy_kwargs"] = _eval_policy_kwargs(entry["policy_kwargs"])
+    if isinstance(entry.get("train_freq"), list):
+        entry["train_freq"] = tuple(entry["train_freq"])
+    if noise_type is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        kinds = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
+        if noise_type not in kinds:
+            raise HyperparamError(f"{source}: noise_type must be one of {sorted(kinds)}, got {noise_type!r}")
+        entry["action_noise"] = kinds[noise_type](mean=np.zeros(1), sigma=noise_std * np.ones(1))
+    out["algo_kwargs"] = entry
+    return out
+
+
+_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+
+
+def parse_key_values(pairs: list[str] | None, what: str = "--env-kwargs") -> dict:
+    """Parse ``["k:v", ...]`` (values as Python literals; bare words as strings) into a dict.
+
+    Raises ``HyperparamError`` naming the malformed pair.
+    """
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, text = pair.partition(":")
+        if not sep or not key.strip():
+            raise HyperparamError(f"{what}: {pair!r} is not of the form key:value")
+        key = key.strip()
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            if _BARE_WORD.match(text):
+                value = text
+            elif text.strip().startswith("dict(") and key == "policy_kwargs":
+                value = text  # evaluated later, as in the zoo
+            else:
+                raise HyperparamError(f"{what}: value {text!r} of {key!r} is not a Python literal") from None
+        out[key] = value
+    return out

@@ -1,0 +1,307 @@
+"""Training Stable-Baselines3 agents on FluidRoll, in rl-baselines3-zoo's run layout.
+
+`train(config)` is what ``python train.py`` runs. A run lives in
+``<log_folder>/<algo>/<env>_<n>/``:
+
+* ``<env>.zip``: the final model (also written on Ctrl-C or SIGTERM);
+* ``best_model.zip`` and ``evaluations.npz``: the best model and the periodic
+  evaluations (deterministic policy, the same seeded episodes every time);
+* ``rl_model_<steps>_steps.zip``: periodic checkpoints (``--save-freq``), with the
+  replay buffer beside them for off-policy algorithms;
+* ``replay_buffer.pkl`` (off-policy algorithms) and ``<env>/vecnormalize.pkl``
+  (when ``normalize`` is on);
+* ``<env>/config.yml``, ``<env>/args.yml``, ``<env>/command.txt``: the resolved
+  hyper-parameters, the arguments and the command line;
+* ``monitor.csv`` and, with ``--tensorboard-log``, TensorBoard logs that include
+  the physical diagnostics (distance and passes over the top per episode).
+
+Every file is written atomically. Training envs are the batched simulator
+behind the SB3 adapter; evaluation envs are separate.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import glob
+import os
+import re
+import shlex
+import signal
+import sys
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import yaml
+
+from .atomic import atomic_save, write_text
+from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
+
+__all__ = ["ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET"]
+
+EVAL_SEED_OFFSET = 10_000
+"""Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` so that they differ from training."""
+
+
+def _algos() -> dict:
+    from stable_baselines3 import A2C, PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
+
+
+ALGOS = ("ppo", "sac", "td3", "a2c")
+OFF_POLICY = ("sac", "td3")
+
+
+@dataclass
+class TrainConfig:
+    """Options of one training run (the command-line flags of ``train.py``)."""
+
+    algo: str = "ppo"
+    """Algorithm: ppo, sac, td3 or a2c."""
+    env: str = "FluidRoll-v0"
+    """A registered FluidRoll env id."""
+    n_timesteps: int = -1
+    """Environment steps to train for (-1: the hyper-parameter file's n_timesteps)."""
+    seed: int = 0
+    """Random seed of the agent and the training envs."""
+    n_envs: int = -1
+    """Parallel training envs (-1: the file's n_envs)."""
+    env_kwargs: dict = field(default_factory=dict)
+    """Keyword arguments of the env (override the file's env_kwargs)."""
+    hyperparams: dict = field(default_factory=dict)
+    """Hyper-parameters overriding the file's."""
+    log_folder: str = "logs"
+    """Root folder of the runs."""
+    eval_freq: int = 25_000
+    """Evaluate the deterministic policy every this many env steps (<= 0: never)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation."""
+    save_freq: int = -1
+    """Save a checkpoint every this many env steps (<= 0: never)."""
+    trained_agent: str = ""
+    """A model .zip (or run folder) to continue training from."""
+    device: str = "cpu"
+    """Torch device."""
+    tensorboard_log: str = ""
+    """TensorBoard log folder ('' for none)."""
+    conf_file: str = ""
+    """Hyper-parameter file (default: agents/hyperparams/<algo>.yml)."""
+    progress: bool = True
+    """Show a progress bar."""
+    verbose: int = 1
+    """0: quiet, 1: progress and summary."""
+
+
+def latest_run_id(log_path: str, env_id: str) -> int:
+    """The largest n of the run folders ``<log_path>/<env_id>_<n>`` (0 if none), as the zoo counts."""
+    best = 0
+    for path in glob.glob(os.path.join(glob.escape(log_path), f"{glob.escape(env_id)}_[0-9]*")):
+        match = re.fullmatch(re.escape(env_id) + r"_(\d+)", os.path.basename(path))
+        if match and os.path.isdir(path):
+            best = max(best, int(match.group(1)))
+    return best
+
+
+def _yaml_dump(data: dict) -> str:
+    """Plain YAML with sorted keys: readable by ``yaml.safe_load`` and by rl-baselines3-zoo's tools."""
+    return yaml.safe_dump(dict(data), sort_keys=True)
+
+
+_CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
+
+
+def resolve_trained_agent(path: str, env_id: str) -> str:
+    """The model file that ``-i`` names: a .zip, or a run folder (its final ``<env>.zip``, else
+    its latest checkpoint, else ``best_model.zip``)."""
+    if os.path.isdir(path):
+        final = os.path.join(path, f"{env_id}.zip")
+        if os.path.isfile(final):
+            return final
+        checkpoints = [(int(m.group(1)), name) for name in os.listdir(path) if (m := _CHECKPOINT.fullmatch(name))]
+        if checkpoints:
+            return os.path.join(path, max(checkpoints)[1])
+        best = os.path.join(path, "best_model.zip")
+        if os.path.isfile(best):
+            return best
+        raise FileNotFoundError(f"run folder {path} holds no {env_id}.zip, checkpoint or best_model.zip")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"trained agent {path} does not exist")
+    if not path.endswith(".zip"):
+        raise ValueError(f"trained agent {path} must be a .zip saved by Stable-Baselines3")
+    return path
+
+
+def _companion(model_path: str, kind: str, default: str) -> str:
+    """The replay buffer or normalisation file saved with ``model_path`` (checkpoints have their own)."""
+    folder, name = os.path.split(model_path)
+    match = _CHECKPOINT.fullmatch(name)
+    if match:
+        return os.path.join(folder, f"rl_model_{kind}_{match.group(1)}_steps.pkl")
+    return default
+
+
+def load_model(algo: str, path: str, **kwargs):
+    """Load an SB3 model, turning a truncated or foreign file into a one-line ``ValueError``."""
+    import zipfile
+
+    cls = _algos()[algo]
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{path} is not a Stable-Baselines3 model (not a zip archive; truncated or foreign?)")
+    try:
+        return cls.load(path, **kwargs)
+    except (zipfile.BadZipFile, KeyError, EOFError, RuntimeError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path} cannot be loaded as a {algo.upper()} model: {reason}") from None
+
+
+@contextlib.contextmanager
+def _sigterm_as_keyboard_interrupt():
+    """Within the block, SIGTERM raises KeyboardInterrupt so that it saves like Ctrl-C."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env, n_envs: int, total: int,
+                    start: int):
+    from .callbacks import CheckpointSaver, Diagnostics, PeriodicEvaluation, ProgressBar
+
+    callbacks = [Diagnostics()]
+    if config.progress and config.verbose > 0:
+        callbacks.append(ProgressBar(total=total, start=start))
+    if config.eval_freq > 0 and eval_env is not None:
+        callbacks.append(
+            PeriodicEvaluation(
+                eval_env, eval_every=config.eval_freq, n_episodes=config.eval_episodes,
+                seed=config.seed + EVAL_SEED_OFFSET, run_dir=run_dir, params_dir=params_dir,
+            )
+        )
+    if config.save_freq > 0:
+        callbacks.append(CheckpointSaver(save_every=config.save_freq, run_dir=run_dir, params_dir=params_dir))
+    return callbacks
+
+
+def save_run_state(model, run_dir: str, params_dir: str, env_id: str, algo: str) -> str:
+    """Save the model (and replay buffer, normalisation statistics) atomically; returns the model path."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    path = os.path.join(run_dir, f"{env_id}.zip")
+    atomic_save(model.save, path, suffix=".zip")
+    if algo in OFF_POLICY and getattr(model, "replay_buffer", None) is not None:
+        atomic_save(model.save_replay_buffer, os.path.join(run_dir, "replay_buffer.pkl"), suffix=".pkl")
+    venv = model.get_env()
+    if isinstance(venv, VecNormalize):
+        atomic_save(venv.save, os.path.join(params_dir, "vecnormalize.pkl"))
+    return path
+
+
+def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = None) -> dict:
+    """Train an agent as ``config`` says; returns a summary (paths, step count, interrupted?).
+
+    ``hyperparams_dir`` holds ``<algo>.yml``; ``argv`` is recorded in ``command.txt``.
+    """
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .sb3 import make_sb3_env
+
+    if config.algo not in ALGOS:
+        raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
+    conf_file = config.conf_file or os.path.join(hyperparams_dir, f"{config.algo}.yml")
+    entry = load_hyperparams(conf_file, config.env)
+    entry.update(config.hyperparams)
+    saved_hyperparams = OrderedDict((k, entry[k]) for k in sorted(entry))
+    prepared = prepare_hyperparams(entry, config.algo, source=f"{conf_file} [{config.env}]")
+    n_envs = config.n_envs if config.n_envs > 0 else prepared["n_envs"]
+    n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
+    env_kwargs = {**prepared["env_kwargs"], **config.env_kwargs}
+
+    log_path = os.path.join(config.log_folder, config.algo)
+    run_dir = os.path.join(log_path, f"{config.env}_{latest_run_id(log_path, config.env) + 1}")
+    params_dir = os.path.join(run_dir, config.env)
+    os.makedirs(params_dir, exist_ok=True)
+    write_text(os.path.join(params_dir, "config.yml"), _yaml_dump(saved_hyperparams))
+    args = dataclasses.asdict(config)
+    args.update(n_envs=n_envs, n_timesteps=n_timesteps, env_kwargs=env_kwargs)
+    write_text(os.path.join(params_dir, "args.yml"), _yaml_dump(OrderedDict((k, args[k]) for k in sorted(args))))
+    command = " ".join(shlex.quote(a) for a in (sys.orig_argv if argv is None else ["python", *argv]))
+    write_text(os.path.join(params_dir, "command.txt"), command)
+
+    torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
+    venv = make_sb3_env(config.env, num_envs=n_envs, seed=config.seed, monitor=False, **env_kwargs)
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    venv = VecMonitor(venv, filename=os.path.join(run_dir, "monitor.csv"), info_keywords=("x", "circulations"))
+    eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=True, **env_kwargs)
+    if prepared["normalize"]:
+        norm_kwargs = prepared["normalize"] if isinstance(prepared["normalize"], dict) else {}
+        venv = VecNormalize(venv, **norm_kwargs)
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **norm_kwargs)
+
+    cls = _algos()[config.algo]
+    tensorboard = config.tensorboard_log or None
+    continuing = bool(config.trained_agent)
+    if continuing:
+        path = resolve_trained_agent(config.trained_agent, config.env)
+        folder = os.path.dirname(path)
+        stats = _companion(path, "vecnormalize", os.path.join(folder, config.env, "vecnormalize.pkl"))
+        if prepared["normalize"] and os.path.isfile(stats):
+            venv = VecNormalize.load(stats, venv.venv)
+        model = load_model(config.algo, path, env=venv, device=config.device, tensorboard_log=tensorboard)
+        buffer = _companion(path, "replay_buffer", os.path.join(folder, "replay_buffer.pkl"))
+        if config.algo in OFF_POLICY and os.path.isfile(buffer):
+            model.load_replay_buffer(buffer)
+        if config.verbose > 0:
+            print(f"Continuing {path} from step {model.num_timesteps:,}", flush=True)
+    else:
+        model = cls(prepared["policy"], venv, seed=config.seed, device=config.device, tensorboard_log=tensorboard,
+                    verbose=0, **prepared["algo_kwargs"])
+
+    start = model.num_timesteps
+    callbacks = _make_callbacks(config, run_dir, params_dir, eval_env, n_envs, n_timesteps, start)
+    interrupted = False
+    t0 = time.time()
+    if config.verbose > 0:
+        print(f"Training {config.algo.upper()} on {config.env} for {n_timesteps:,} steps ({n_envs} envs); "
+              f"run folder {run_dir}", flush=True)
+    try:
+        with _sigterm_as_keyboard_interrupt():
+            model.learn(n_timesteps, callback=callbacks, reset_num_timesteps=not continuing,
+                        tb_log_name=f"{config.env}_{os.path.basename(run_dir).rsplit('_', 1)[1]}")
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        for cb in callbacks:
+            if hasattr(cb, "close"):
+                cb.close()
+    with _sigterm_as_keyboard_interrupt(), contextlib.suppress(KeyboardInterrupt):
+        model_path = save_run_state(model, run_dir, params_dir, config.env, config.algo)
+    seconds = time.time() - t0
+    if config.verbose > 0:
+        state = "Interrupted" if interrupted else "Finished"
+        print(f"{state} at step {model.num_timesteps:,} after {seconds:.0f} s; model saved to {model_path}")
+        if interrupted:
+            print(f"Continue with: python train.py --algo {config.algo} --env {config.env} -i {model_path}")
+    venv.close()
+    eval_env.close()
+    return {
+        "run_dir": run_dir,
+        "model_path": model_path,
+        "best_model_path": os.path.join(run_dir, "best_model.zip"),
+        "num_timesteps": int(model.num_timesteps),
+        "interrupted": interrupted,
+        "seconds": seconds,
+        "env_kwargs": env_kwargs,
+    }

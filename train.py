@@ -1,0 +1,100 @@
+"""Train a Stable-Baselines3 agent on FluidRoll, then benchmark it against constant torque.
+
+    python train.py                                  # PPO on FluidRoll-v0, the defaults
+    python train.py --algo sac -n 200000 --seed 1
+    python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
+
+Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
+(rl-baselines3-zoo's format); command-line values override them. Runs are
+written in the zoo's layout under --log-folder. Ctrl-C (or SIGTERM) saves the
+model and exits with a message saying how to continue.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "agents", "hyperparams")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    from fluidroll_env.training import ALGOS, TrainConfig
+
+    d = TrainConfig()
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument("--algo", default=d.algo, help=f"algorithm, one of {', '.join(ALGOS)}")
+    p.add_argument("--env", default=d.env, help="registered FluidRoll env id")
+    p.add_argument("-n", "--n-timesteps", type=int, default=d.n_timesteps, help="env steps (-1: from the yml)")
+    p.add_argument("--seed", type=int, default=d.seed, help="random seed")
+    p.add_argument("--n-envs", type=int, default=d.n_envs, help="parallel training envs (-1: from the yml)")
+    p.add_argument(
+        "--env-kwargs", nargs="*", default=[], metavar="K:V", help="env keyword arguments, e.g. max_torque:3e-4"
+    )
+    p.add_argument(
+        "--hyperparams", nargs="*", default=[], metavar="K:V", help="override hyper-parameters, e.g. learning_rate:1e-3"
+    )
+    p.add_argument("-f", "--log-folder", default=d.log_folder, help="root folder of the runs")
+    p.add_argument("--eval-freq", type=int, default=d.eval_freq, help="evaluate every this many env steps (<=0: never)")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="episodes per evaluation")
+    p.add_argument(
+        "--save-freq", type=int, default=d.save_freq, help="checkpoint every this many env steps (<=0: never)"
+    )
+    p.add_argument("-i", "--trained-agent", default=d.trained_agent, help="model .zip or run folder to continue")
+    p.add_argument("--device", default=d.device, help="torch device")
+    p.add_argument("-tb", "--tensorboard-log", default=d.tensorboard_log, help="TensorBoard log folder")
+    p.add_argument(
+        "-conf",
+        "--conf-file",
+        default=d.conf_file,
+        help="hyper-parameter file (default: agents/hyperparams/<algo>.yml)",
+    )
+    p.add_argument("--benchmark-episodes", type=int, default=20, help="episodes of the final benchmark (0: skip it)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    import fluidroll_env  # noqa: F401  (registers the envs)
+    from fluidroll_env.hyperparams import HyperparamError, parse_key_values
+    from fluidroll_env.training import TrainConfig, train
+
+    args = parse_args(argv)
+    try:
+        config = TrainConfig(
+            algo=args.algo,
+            env=args.env,
+            n_timesteps=args.n_timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+            hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
+            log_folder=args.log_folder,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            save_freq=args.save_freq,
+            trained_agent=args.trained_agent,
+            device=args.device,
+            tensorboard_log=args.tensorboard_log,
+            conf_file=args.conf_file,
+            progress=not args.no_progress,
+            verbose=args.verbose,
+        )
+        result = train(config, HYPERPARAMS_DIR, argv=sys.argv if argv is None else ["train.py", *argv])
+    except (HyperparamError, ValueError, FileNotFoundError) as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    if result["interrupted"] or args.benchmark_episodes <= 0:
+        return 0
+    from fluidroll_env.evaluation import benchmark_run
+
+    benchmark_run(result["run_dir"], episodes=args.benchmark_episodes, seed=0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
