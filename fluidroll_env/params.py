@@ -141,9 +141,10 @@ class FluidRollParams:
             )
         if not self.apparent_core_mass > 0:
             raise ValueError(
-                "FluidRollParams.core_mass must exceed the displaced fluid mass "
-                f"ρ_f·v_c = {self.fluid_density * self.core_volume:.6g} kg so that the core sinks "
-                f"(apparent mass m' > 0), got core_mass={self.core_mass!r}"
+                "FluidRollParams.core_mass must exceed the fluid it displaces, fluid_density·4π(R − r)³/3 = "
+                f"{self.fluid_density * self.core_volume:.6g} kg (body_radius R, pipe_radius r), so that the core "
+                f"sinks (apparent mass m' > 0); got core_mass={self.core_mass!r}, "
+                f"fluid_density={self.fluid_density!r}"
             )
 
     # -- derived quantities (never stored) ---------------------------------
