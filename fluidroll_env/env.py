@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from .integrate import DEFAULT_SETTINGS
 from .simulator import FluidRollSimulator
-from .tasks import DistanceTask, Task
+from .tasks import Task
 
 __all__ = ["FluidRollEnv", "validate_actions"]
 
@@ -126,6 +126,16 @@ class FluidRollEnv(gym.Env):
     * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0).
     * `reset_noise_scale`: half-width of the start noise (default 0.05).
     * `render_mode`: `"rgb_array"` or `"human"` (default None).
+    * `task`: `"distance"` (this page, the default), `"speed"` or `"goal"`, or a
+      `fluidroll_env.tasks.Task`; the registered ids `FluidRollSpeed-v0` and
+      `FluidRollGoal-v0` pick the other two (see `fluidroll_env.tasks` for their
+      observation extras, reward terms and termination).
+    * `randomize`: domain randomisation, drawn per episode from `self.np_random`: None
+      (default), `"standard"` (±10 % on the masses, the viscosity and the screw
+      efficiency, as `FluidRollRandom-v0`) or a dict such as
+      `{"core_mass": (0.2, 0.3), "fluid_viscosity": 0.1}` (absolute range, or relative
+      half-width). The drawn values are in `info["randomized"]`.
+    * `integrator`: an `IntegratorSettings` (method and step sizes of the integrator).
 
     ```python
     >>> import gymnasium as gym
@@ -161,13 +171,15 @@ class FluidRollEnv(gym.Env):
         ctrl_cost_weight: float = 0.0,
         reset_noise_scale: float = 0.05,
         render_mode: str | None = None,
-        task: Task | None = None,
+        task: Task | str | None = None,
+        randomize=None,
         integrator=DEFAULT_SETTINGS,
     ):
         self.sim = FluidRollSimulator(
             1,
             params=params,
-            task=DistanceTask() if task is None else task,
+            task=task,
+            randomize=randomize,
             dt=dt,
             max_torque=max_torque,
             ctrl_cost_weight=ctrl_cost_weight,
@@ -183,7 +195,7 @@ class FluidRollEnv(gym.Env):
         self.observation_space = spaces.Box(self.sim.observation_low, self.sim.observation_high, dtype=np.float32)
         self._renderer = None
         self._action = np.zeros(1)
-        self._last_terms = {name: 0.0 for name in self._term_names()}
+        self._last_terms = dict.fromkeys(self.sim.task.terms, 0.0)
 
     # Attributes users reach for, forwarded to the simulator.
     @property
@@ -210,9 +222,6 @@ class FluidRollEnv(gym.Env):
     def state(self) -> np.ndarray:
         """A copy of the full physical state (θ, θ̇, γ, γ̇, D_L, V_L, s)."""
         return self.sim.states[0].copy()
-
-    def _term_names(self):
-        return tuple(self.sim.task.reward_terms(self.sim, self.sim.states[:, 0], np.zeros(1)).keys())
 
     def _info(self, numerical_error: bool = False) -> dict:
         info = self.sim.info(0)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FluidRollParams", "kernel_parameters"]
+__all__ = ["FluidRollParams", "kernel_parameters", "randomization_ranges", "STANDARD_RANDOMIZATION"]
 
 PIPE_REYNOLDS_SPEEDS = ("core", "pump")
 HEAD_LOSS_FORMS = ("paper", "force")
@@ -202,6 +202,68 @@ class FluidRollParams:
     def to_dict(self) -> dict:
         """The parameters as a plain dict (for configs and JSON)."""
         return dataclasses.asdict(self)
+
+
+STANDARD_RANDOMIZATION = {
+    "body_mass": 0.1,
+    "core_mass": 0.1,
+    "rod_mass": 0.1,
+    "fluid_viscosity": 0.1,
+    "screw_efficiency": 0.1,
+}
+"""The ready ±10 % randomisation (``randomize="standard"``): the masses, the viscosity and the
+efficiency of the motor's ball screw, each drawn uniformly within ±10 % of its nominal value
+(the efficiency capped at its limit, 1)."""
+
+
+def randomization_ranges(spec, params: FluidRollParams) -> tuple[tuple[str, float, float], ...]:
+    """Validate a domain-randomisation spec; returns ``((field, low, high), ...)`` sorted by field.
+
+    ``spec`` is None (no randomisation), ``"standard"`` (`STANDARD_RANDOMIZATION`), or a mapping
+    from `FluidRollParams` field names to either a ``(low, high)`` pair of absolute values or a
+    number f in [0, 1), meaning ±f relative to the nominal value in ``params``. Raises
+    ``ValueError`` naming the field for an unknown name or a range that yields invalid parameters.
+    """
+    if spec is None:
+        return ()
+    if isinstance(spec, str):
+        if spec != "standard":
+            raise ValueError(f'randomize must be None, "standard" or a dict of field ranges, got {spec!r}')
+        spec = STANDARD_RANDOMIZATION
+    if not isinstance(spec, dict):
+        raise ValueError(f"randomize must be a dict mapping parameter names to ranges, got {type(spec).__name__}")
+    numeric = [name for name in FluidRollParams.field_names() if name not in _CHOICES]
+    ranges = []
+    for name in sorted(spec):
+        if name not in numeric:
+            raise ValueError(f"randomize: unknown parameter {name!r}; valid parameters: {', '.join(numeric)}")
+        value = spec[name]
+        nominal = getattr(params, name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not (math.isfinite(value) and 0 <= value < 1):
+                raise ValueError(f"randomize[{name!r}]: a relative range must be in [0, 1), got {value!r}")
+            low, high = nominal * (1 - value), nominal * (1 + value)
+            low, high = min(low, high), max(low, high)
+        else:
+            try:
+                low, high = (float(v) for v in value)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"randomize[{name!r}] must be (low, high) or a relative half-width, got {value!r}"
+                ) from None
+            if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+                raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got {value!r}")
+        if name == "screw_efficiency":
+            high = min(high, 1.0)
+        for bound in (low, high):
+            try:
+                params.replace(**{name: bound})
+            except ValueError as exc:
+                raise ValueError(
+                    f"randomize[{name!r}] range ({low:g}, {high:g}) gives invalid parameters: {exc}"
+                ) from None
+        ranges.append((name, low, high))
+    return tuple(ranges)
 
 
 _POSITIVE = frozenset(

@@ -28,8 +28,8 @@ from .dynamics import (
     rest_state,
 )
 from .integrate import DEFAULT_SETTINGS, IntegratorSettings, advance_inplace
-from .params import P_BODY_RADIUS, P_STROKE_LENGTH, FluidRollParams, kernel_parameters
-from .tasks import DistanceTask, Task
+from .params import P_BODY_RADIUS, P_STROKE_LENGTH, FluidRollParams, kernel_parameters, randomization_ranges
+from .tasks import Task, make_task
 
 __all__ = [
     "FluidRollSimulator", "OBSERVATION_NAMES", "OBSERVATION_SCALES",
@@ -99,12 +99,17 @@ class FluidRollSimulator:
     Args:
         num_robots: batch size N.
         params: `FluidRollParams` (or a mapping of field overrides) shared by all robots.
-        task: the `Task` that defines observation extras, reward terms and termination.
+        task: the `Task` (or its name: "distance", "speed", "goal") that defines observation
+            extras, reward terms and termination.
         dt: control step (s).
         max_torque: motor torque at action 1 (N·m).
         ctrl_cost_weight: weight of the torque cost (reward units per s at |a| = 1).
         reset_noise_scale: half-width of the uniform noise on φ (rad), θ̇ and γ̇ (rad/s) at reset.
         integrator: `IntegratorSettings`.
+        randomize: domain randomisation: None, ``"standard"`` (±10 % on the masses, the
+            viscosity and the screw efficiency) or a dict ``{field: (low, high)}`` or
+            ``{field: relative half-width}`` (see `params.randomization_ranges`); each robot draws
+            its parameters at every reset from its own generator.
 
     Attributes (arrays with one row per robot): ``states`` (N, 7) float64 in the column
     order of `fluidroll_env.dynamics`; ``time`` (s); ``motor_torque`` (N·m) of the last step;
@@ -116,18 +121,20 @@ class FluidRollSimulator:
         num_robots: int,
         *,
         params=None,
-        task: Task | None = None,
+        task: Task | str | None = None,
         dt: float = 0.02,
         max_torque: float = 0.4e-3,
         ctrl_cost_weight: float = 0.0,
         reset_noise_scale: float = 0.05,
         integrator: IntegratorSettings = DEFAULT_SETTINGS,
+        randomize=None,
     ):
         if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_robots!r}")
         self.num_robots = int(num_robots)
         self.params = as_params(params)
-        self.task = DistanceTask() if task is None else task
+        self.task = make_task(task)
+        self.randomize = randomization_ranges(randomize, self.params)
         self.dt = _check_positive("dt", dt)
         self.max_torque = _check_positive("max_torque", max_torque)
         self.ctrl_cost_weight = _check_positive("ctrl_cost_weight", ctrl_cost_weight, allow_zero=True)
@@ -137,7 +144,7 @@ class FluidRollSimulator:
         self.integrator = integrator
 
         n = self.num_robots
-        self.row_params = [self.params] * n
+        self.row_params = [self.params] * n  # per robot: randomisation replaces entries
         self.param_matrix = np.ascontiguousarray(np.tile(kernel_parameters(self.params), (n, 1)))
         self.states = rest_state(n)
         self.time = np.zeros(n)
@@ -159,10 +166,18 @@ class FluidRollSimulator:
         """Start a new episode for robot ``row``: the rest state plus noise from ``rng``.
 
         ``options={"state": {...}}`` sets any of theta, theta_dot, gamma, gamma_dot (rad, rad/s)
-        exactly; the others take their rest values and no noise is drawn.
+        exactly; the others take their rest values and no noise is drawn. With randomisation,
+        the robot's parameters are drawn first, then the start noise, then the task variables.
         """
-        start = rest_state()
         state_opts = _parse_options(options)
+        if self.randomize:
+            lows = [low for _, low, _ in self.randomize]
+            highs = [high for _, _, high in self.randomize]
+            values = rng.uniform(lows, highs)
+            params = self.params.replace(**{name: float(v) for (name, _, _), v in zip(self.randomize, values)})
+            self.row_params[row] = params
+            self.param_matrix[row] = kernel_parameters(params)
+        start = rest_state()
         if state_opts is None:
             noise = rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, size=3)
             start[GAMMA] = noise[0]  # θ = 0, so φ = γ
@@ -202,9 +217,9 @@ class FluidRollSimulator:
             self.time += self.dt
             self.circulations += self._passes
         self.motor_torque[:] = torques
-        terms = self.task.reward_terms(self, prev_theta, actions)
+        terms, terminated = self.task.step(self, prev_theta, actions)
         rewards = sum(terms.values())
-        return rewards, self.task.terminated(self), terms, failed
+        return rewards, terminated, terms, failed
 
     # -- views -----------------------------------------------------------------------
     def observations(self) -> np.ndarray:
@@ -216,9 +231,9 @@ class FluidRollSimulator:
         return np.concatenate([self._obs, extras.astype(np.float32)], axis=1)
 
     def info(self, row: int) -> dict:
-        """The physical diagnostics of one robot, as Python scalars."""
+        """The physical diagnostics of one robot (and the task's quantities), as Python scalars."""
         th, thd, ga, gad, d, v, s = self.states[row].tolist()
-        return {
+        info = {
             "theta": th,
             "theta_dot": thd,
             "gamma": ga,
@@ -232,11 +247,17 @@ class FluidRollSimulator:
             "circulations": int(self.circulations[row]),
             "upper_hemisphere": math.cos(th + ga) < 0.0,
         }
+        for key, value in self.task.info(self).items():
+            info[key] = value[row].item()
+        if self.randomize:
+            params = self.row_params[row]
+            info["randomized"] = {name: getattr(params, name) for name, _, _ in self.randomize}
+        return info
 
     def infos(self) -> dict:
-        """The diagnostics of all robots as a dict of (N,) arrays."""
+        """The diagnostics of all robots (and the task's quantities) as a dict of (N,) arrays."""
         s = self.states
-        return {
+        infos = {
             "theta": s[:, THETA].copy(),
             "theta_dot": s[:, THETA_DOT].copy(),
             "gamma": s[:, GAMMA].copy(),
@@ -250,6 +271,12 @@ class FluidRollSimulator:
             "circulations": self.circulations.copy(),
             "upper_hemisphere": np.cos(s[:, THETA] + s[:, GAMMA]) < 0.0,
         }
+        infos.update(self.task.info(self))
+        if self.randomize:
+            infos["randomized"] = {
+                name: np.array([getattr(p, name) for p in self.row_params]) for name, _, _ in self.randomize
+            }
+        return infos
 
 
 def _parse_options(options) -> dict | None:

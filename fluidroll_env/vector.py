@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 from .env import validate_actions
 from .integrate import DEFAULT_SETTINGS
 from .simulator import FluidRollSimulator
-from .tasks import DistanceTask, Task
+from .tasks import Task
 
 __all__ = ["FluidRollVectorEnv"]
 
@@ -21,7 +21,7 @@ class FluidRollVectorEnv(VectorEnv):
     """A native vector env of FluidRoll: all sub-envs advance in one batched kernel call.
 
     It takes the single env's keyword arguments (``params``, ``dt``, ``max_torque``,
-    ``ctrl_cost_weight``, ``reset_noise_scale``, ``render_mode``) plus:
+    ``ctrl_cost_weight``, ``reset_noise_scale``, ``render_mode``, ``task``, ``randomize``) plus:
 
     Args:
         num_envs: number of sub-environments N.
@@ -67,13 +67,15 @@ class FluidRollVectorEnv(VectorEnv):
         ctrl_cost_weight: float = 0.0,
         reset_noise_scale: float = 0.05,
         render_mode: str | None = None,
-        task: Task | None = None,
+        task: Task | str | None = None,
+        randomize=None,
         integrator=DEFAULT_SETTINGS,
     ):
         self.sim = FluidRollSimulator(
             num_envs,
             params=params,
-            task=DistanceTask() if task is None else task,
+            task=task,
+            randomize=randomize,
             dt=dt,
             max_torque=max_torque,
             ctrl_cost_weight=ctrl_cost_weight,
@@ -110,9 +112,7 @@ class FluidRollVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._term_names = tuple(
-            self.sim.task.reward_terms(self.sim, self.sim.states[:, 0], np.zeros(self.num_envs)).keys()
-        )
+        self._term_names = self.sim.task.terms
         self._renderers = None
 
     # -- seeding and reset -------------------------------------------------------------
@@ -199,15 +199,9 @@ class FluidRollVectorEnv(VectorEnv):
     def _vector_info(self, arrays: dict, terms: dict, failed: np.ndarray, mask: np.ndarray | None = None) -> dict:
         """Gymnasium's vector info form: each key an (N,) array beside a ``_key`` mask."""
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
-        infos = {}
-        for key, value in arrays.items():
-            infos[key], infos["_" + key] = value, mask.copy()
-        reward_terms = {}
-        for key, value in terms.items():
-            reward_terms[key], reward_terms["_" + key] = np.asarray(value, dtype=np.float64), mask.copy()
-        infos["reward_terms"], infos["_reward_terms"] = reward_terms, mask.copy()
-        infos["numerical_error"], infos["_numerical_error"] = np.asarray(failed, dtype=bool).copy(), mask.copy()
-        return infos
+        reward_terms = {k: np.asarray(v, dtype=np.float64) for k, v in terms.items()}
+        numerical_error = np.asarray(failed, dtype=bool).copy()
+        return _with_masks({**arrays, "reward_terms": reward_terms, "numerical_error": numerical_error}, mask)
 
     # -- rendering -----------------------------------------------------------------------
     def render(self):
@@ -230,3 +224,12 @@ class FluidRollVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderers"] = None
         return state
+
+
+def _with_masks(arrays: dict, mask: np.ndarray) -> dict:
+    """Add a ``_key`` mask beside every entry, recursing into nested dicts."""
+    out = {}
+    for key, value in arrays.items():
+        out[key] = _with_masks(value, mask) if isinstance(value, dict) else value
+        out["_" + key] = mask.copy()
+    return out
