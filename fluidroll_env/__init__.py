@@ -1,4 +1,4 @@
-"""FluidRoll: the fluid-actuated rolling robot of Koca et al. as a Gymnasium environment.
+"""FluidRoll: the fluid-actuated rolling robot as a Gymnasium environment.
 
 ``import fluidroll_env`` registers ``FluidRoll-v0`` (the paper's distance task),
 ``FluidRollSpeed-v0`` (speed tracking), ``FluidRollGoal-v0`` (goal reaching) and

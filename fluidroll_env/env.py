@@ -47,7 +47,7 @@ class FluidRollEnv(gym.Env):
     A rolling carrier (a sphere or disc of radius R) holds a circular pipe of radius r;
     a heavy spherical core runs round the pipe, pushed by fluid that a DC motor pumps
     through a ball screw and a double-acting cylinder. Moving the core shifts the centre
-    of mass and rolls the carrier. The model is the one of Koca et al., "A Fluid-Actuated
+    of mass and rolls the carrier. The model is the one of the paper "A Fluid-Actuated
     Driving Mechanism for Rolling Robots" (rolling-body Eqs. (5)–(6), pump Eqs. (8)–(9),
     fluid Eqs. (16)–(21)), with the errata documented in the README.
 
@@ -157,8 +157,8 @@ class FluidRollEnv(gym.Env):
 
     ## References
 
-    M. Koca et al., "A Fluid-Actuated Driving Mechanism for Rolling Robots" (the paper
-    this model follows; see the README for the citation).
+    "A Fluid-Actuated Driving Mechanism for Rolling Robots", the paper this model
+    follows; see the README for how to cite it.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

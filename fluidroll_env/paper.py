@@ -686,7 +686,7 @@ def study_results(runs: StudyRuns) -> dict:
     crit = runs.critical
     defaults = FluidRollParams()
     return {
-        "description": "Section V of Koca et al., 'A Fluid-Actuated Driving Mechanism for Rolling Robots', "
+        "description": "Section V of the paper 'A Fluid-Actuated Driving Mechanism for Rolling Robots', "
                        "reproduced with FluidRoll-v0. Distances are x = R θ (m) at the end of each run; angles "
                        "in rad, rates in rad/s, torques in mN·m, times in s.",
         "model": {
