@@ -1,0 +1,72 @@
+"""Benchmark controllers on FluidRoll: every controller on the same seeded episodes.
+
+    python evaluate.py --env FluidRoll-v0 --controllers const:0.27 const:best paper-exp pd optimal \\
+        agents/pretrained/ppo-FluidRoll-v0.zip logs/sac/FluidRoll-v0_1 --episodes 20 --seed 0 --out results/
+    python evaluate.py --controllers pd const:0.2 --env-kwargs max_torque:0.3e-3
+
+Episode j starts from env.reset(seed=seed + j). Prints a Markdown table (mean ± std return,
+distance, ratios to const:best and optimal, passes over the top, mean |T_m|) and writes
+results.json, results.csv, episodes.csv, table.md and the figures into --out. The work is
+done by fluidroll_env.evaluation; the controller specs are those of
+fluidroll_env.controllers.make_controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    from fluidroll_env.controllers import CONTROLLER_KINDS
+
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument("--env", default="FluidRoll-v0", help="registered env id")
+    p.add_argument(
+        "--controllers", nargs="+", default=["const:0.27", "const:best", "paper-exp", "pd"], metavar="SPEC",
+        help="controllers to compare, each one of: " + "; ".join(CONTROLLER_KINDS)
+        + " (torques in mN·m; optimal's options set its search budget, e.g. optimal:population=64,iterations=5)",
+    )
+    p.add_argument("--episodes", type=int, default=20, help="episodes per controller")
+    p.add_argument("--seed", type=int, default=0, help="episode j starts from env.reset(seed=seed + j)")
+    p.add_argument(
+        "--env-kwargs", nargs="*", default=[], metavar="K:V",
+        help="env keyword arguments, values as Python literals, e.g. max_torque:0.3e-3",
+    )
+    p.add_argument("--out", default="results", help="folder for results.json, the CSV files and the figures")
+    p.add_argument("--plot-episode", type=int, default=0, help="index of the episode whose trajectories are plotted")
+    p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    p.add_argument("--device", default="cpu", help="torch device of SB3 agents")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    from fluidroll_env.evaluation import evaluate, markdown_table, parse_env_kwargs
+
+    args = parse_args(argv)
+    try:
+        results = evaluate(
+            args.env,
+            args.controllers,
+            episodes=args.episodes,
+            seed=args.seed,
+            env_kwargs=parse_env_kwargs(args.env_kwargs),
+            out=args.out,
+            progress=not args.no_progress,
+            plots=not args.no_plots,
+            plot_episode=args.plot_episode,
+            device=args.device,
+        )
+    except ValueError as exc:
+        print(f"evaluate.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(markdown_table(results), end="")
+    print(f"Results written to {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
