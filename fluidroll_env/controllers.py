@@ -152,7 +152,9 @@ class SimState:
 
     ``states`` (n, 7) physical state (θ, θ̇, γ, γ̇, D_L, V_L, s); ``time`` (n,) s since reset;
     ``motor_torque`` (n,) N·m of the last step; ``circulations`` (n,) passes over the top;
-    ``task_state`` (n, k) the task's per-episode variables.
+    ``task_state`` (n, k) the task's per-episode variables; ``param_matrix`` (n, K) the
+    kernel parameters and ``row_params`` the `FluidRollParams` of each robot (they differ
+    between robots under domain randomisation).
     """
 
     states: np.ndarray
@@ -160,44 +162,48 @@ class SimState:
     motor_torque: np.ndarray
     circulations: np.ndarray
     task_state: np.ndarray
+    param_matrix: np.ndarray
+    row_params: list
+
+    _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix")
 
     @classmethod
     def capture(cls, sim, rows=None) -> SimState:
         """A copy of rows ``rows`` (default: all) of ``sim``."""
-        rows = slice(None) if rows is None else rows
+        index = np.arange(sim.num_robots) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
         return cls(
-            np.array(sim.states[rows], dtype=np.float64, ndmin=2),
-            np.array(sim.time[rows], dtype=np.float64, ndmin=1),
-            np.array(sim.motor_torque[rows], dtype=np.float64, ndmin=1),
-            np.array(sim.circulations[rows], dtype=np.int64, ndmin=1),
-            np.array(sim.task_state[rows], dtype=np.float64, ndmin=2),
+            np.array(sim.states[index], dtype=np.float64),
+            np.array(sim.time[index], dtype=np.float64),
+            np.array(sim.motor_torque[index], dtype=np.float64),
+            np.array(sim.circulations[index], dtype=np.int64),
+            np.array(sim.task_state[index], dtype=np.float64),
+            np.array(sim.param_matrix[index], dtype=np.float64),
+            [sim.row_params[i] for i in index],
         )
 
     @classmethod
     def concatenate(cls, parts) -> SimState:
         """The rows of several `SimState`s, one after the other."""
         parts = list(parts)
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ("states", "time", "motor_torque", "circulations", "task_state")))
+        arrays = [np.concatenate([getattr(p, f) for p in parts]) for f in cls._ARRAYS]
+        return cls(*arrays, [params for p in parts for params in p.row_params])
 
     def __len__(self) -> int:
         return self.states.shape[0]
 
     def take(self, index) -> SimState:
         """The rows ``index`` (an integer array), e.g. to repeat an episode's start for a population."""
-        index = np.asarray(index, dtype=np.int64)
-        return SimState(self.states[index], self.time[index], self.motor_torque[index],
-                        self.circulations[index], self.task_state[index])
+        index = np.asarray(index, dtype=np.int64).reshape(-1)
+        return SimState(*(getattr(self, f)[index] for f in self._ARRAYS), [self.row_params[i] for i in index])
 
     def load(self, sim) -> None:
         """Write these rows into every row of ``sim`` (one row is broadcast to all)."""
-        if len(self) not in (1, sim.num_robots):
-            raise ValueError(f"cannot load {len(self)} robot states into a simulator of {sim.num_robots}")
-        sim.states[:] = self.states
-        sim.time[:] = self.time
-        sim.motor_torque[:] = self.motor_torque
-        sim.circulations[:] = self.circulations
-        sim.task_state[:] = self.task_state
+        n = sim.num_robots
+        if len(self) not in (1, n):
+            raise ValueError(f"cannot load {len(self)} robot states into a simulator of {n}")
+        for f in self._ARRAYS:
+            getattr(sim, f)[:] = getattr(self, f)
+        sim.row_params[:] = self.row_params * n if len(self) == 1 else self.row_params
 
 
 def _simulator_of(env):
@@ -470,8 +476,7 @@ class PDController(Controller):
 
 def _state_key(start: SimState) -> bytes:
     """Bytes that identify one robot's full start state (a plan is valid for exactly that start)."""
-    return b"".join(np.ascontiguousarray(getattr(start, f)).tobytes() for f in
-                    ("states", "time", "motor_torque", "circulations", "task_state"))
+    return b"".join(np.ascontiguousarray(getattr(start, f)).tobytes() for f in SimState._ARRAYS)
 
 
 def _setting_key(env) -> bytes:

@@ -31,7 +31,7 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
         {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "optimal" | "sb3",
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
-         "ratio_to_const_best": float | null,                   # mean return / reference mean return
+         "ratio_to_const_best": float | null,                   # mean return / reference mean return (> 0)
          "ratio_to_optimal": float | null,
          "seconds": {"prepare": ..., "episodes": ..., "per_episode": ...},
          "episodes": {<metric>: [one value per episode]}}
@@ -323,7 +323,8 @@ def _references(env, runs: list[ControllerRun], seeds, scan: bool) -> dict:
 
 
 def _ratio(mean: float, ref: dict | None):
-    if ref is None or not ref["mean_return"]:
+    """``mean`` over the reference's mean return; None without a reference or if that is not positive."""
+    if ref is None or not ref["mean_return"] > 0:
         return None
     return _finite(mean / ref["mean_return"])
 

@@ -221,6 +221,18 @@ def test_optimal_beats_pd_beats_constant_on_one_episode():
     env.close()
 
 
+def test_plans_replay_exactly_under_domain_randomisation():
+    # Each episode's own randomised physics travels with its start state into the planner.
+    env = gym.make("FluidRollRandom-v0")
+    ctrl = make_controller(TINY_OPTIMAL)
+    ctrl.prepare(env, [0, 1])
+    for s in (0, 1):
+        got = run_episode(env, ctrl, seed=s).episode_return
+        assert got == pytest.approx(ctrl.plan_return, abs=1e-9)
+    assert ctrl.history[0]["planned_return"] != pytest.approx(ctrl.history[1]["planned_return"], abs=1e-3)
+    env.close()
+
+
 def test_pd_never_tips_the_core_over():
     results = evaluate(ENV_ID, ["pd"], episodes=8, seed=100, progress=False, reference_scan=False)
     c = results["controllers"][0]
