@@ -16,6 +16,17 @@ from collections.abc import Callable, Iterator
 __all__ = ["atomic_write", "atomic_save", "write_json", "write_text"]
 
 
+def _temporary_beside(path: str, suffix: str) -> tuple[int, str]:
+    """A new temporary file in ``path``'s folder, with the permissions a plain ``open`` would give."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=suffix)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private (0600)
+    return fd, tmp
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator:
     """Open a temporary file beside ``path`` for writing; on success it replaces ``path``.
@@ -23,9 +34,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     If the block raises, the temporary file is removed and ``path`` is left untouched.
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    fd, tmp = _temporary_beside(path, ".tmp")
     try:
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
@@ -45,9 +54,7 @@ def atomic_save(save: Callable[[str], None], path: str | os.PathLike, suffix: st
     (Stable-Baselines3 adds ``.zip`` to names without one).
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=".tmp" + suffix)
+    fd, tmp = _temporary_beside(path, ".tmp" + suffix)
     os.close(fd)
     try:
         save(tmp)
