@@ -3,6 +3,7 @@
     python train.py                                  # PPO on FluidRoll-v0, the defaults
     python train.py --algo sac -n 200000 --seed 1
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
+    python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (docs/sweeps.md)
 
 Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
 (rl-baselines3-zoo's format); command-line values override them. Runs are
@@ -55,6 +56,25 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--benchmark-episodes", type=int, default=20, help="episodes of the final benchmark (0: skip it)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")
+    s = p.add_argument_group(
+        "hyper-parameter sweep",
+        "--optimize searches agents/hyperparams' keys with Optuna (fluidroll_env/search_spaces.py); -n, --n-envs, "
+        "--seed, --env-kwargs, --eval-episodes and -f apply to every trial, --hyperparams values are fixed. "
+        "See docs/sweeps.md.",
+    )
+    s.add_argument("-optimize", "--optimize", "--optimize-hyperparameters", dest="optimize", action="store_true",
+                   help="run a hyper-parameter sweep instead of one training run")
+    s.add_argument("--n-trials", type=int, default=20, help="trials of the study in all, over every worker")
+    s.add_argument("--n-jobs", type=int, default=1, help="trials this worker runs at once (threads)")
+    s.add_argument("--sampler", choices=("tpe", "random"), default="tpe", help="Optuna sampler")
+    s.add_argument("--pruner", choices=("median", "halving", "none"), default="median", help="Optuna pruner")
+    s.add_argument("--n-startup-trials", type=int, default=5, help="random trials before TPE, and before pruning")
+    s.add_argument("--n-evaluations", type=int, default=2,
+                   help="evaluations per trial reported to the pruner, the last one after training")
+    s.add_argument("--storage", default=argparse.SUPPRESS,
+                   help="study storage URL, e.g. postgresql://user:pw@host/db (default: SQLite file "
+                        "<log-folder>/<algo>/optuna/<study>.db)")
+    s.add_argument("--study-name", default=argparse.SUPPRESS, help="study name (default: <algo>-<env>)")
     return p.parse_args(argv)
 
 
@@ -64,6 +84,10 @@ def main(argv=None) -> int:
     from fluidroll_env.training import TrainConfig, train
 
     args = parse_args(argv)
+    if args.optimize:
+        from fluidroll_env.optimize import main as optimize_main
+
+        return optimize_main(args, HYPERPARAMS_DIR)
     try:
         config = TrainConfig(
             algo=args.algo,

@@ -1,0 +1,360 @@
+"""Hyper-parameter sweeps: ``python train.py --optimize`` on SQLite and PostgreSQL, several workers,
+failing and interrupted trials, and the results (YAML entry, table of trials, plots).
+
+The PostgreSQL tests use the server at ``FLUIDROLL_TEST_POSTGRES_URL`` (``.ci/run`` starts one); without
+it they start a throwaway server when PostgreSQL's binaries are installed, and are skipped otherwise.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import glob
+import os
+import pwd
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+import yaml
+
+optuna = pytest.importorskip("optuna")
+
+from fluidroll_env.hyperparams import load_hyperparams, prepare_hyperparams  # noqa: E402
+from fluidroll_env.optimize import count_trials, write_results  # noqa: E402
+from fluidroll_env.search_spaces import SEARCH_SPACES  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_ID = "FluidRoll-v0"
+STUDY = "ppo-FluidRoll-v0"
+# A tiny budget per trial; n_steps and n_epochs fixed to keep every trial about a second long.
+TINY = ["-n", "2048", "--n-envs", "4", "--eval-episodes", "2", "--n-evaluations", "2"]
+FIXED = ["n_steps:128", "n_epochs:2"]
+TrialState = optuna.trial.TrialState
+
+
+def sweep_command(logs: Path, *flags: str, n_trials: int = 3, fixed=FIXED, budget=TINY) -> list[str]:
+    return [sys.executable, "train.py", "--optimize", "--n-trials", str(n_trials), *budget, "-f", str(logs),
+            *flags, "--hyperparams", *fixed]
+
+
+def subprocess_env() -> dict:
+    return {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
+
+
+def run_sweep(logs: Path, *flags: str, timeout: float = 240, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run(sweep_command(logs, *flags, **kwargs), cwd=ROOT, env=subprocess_env(), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def start_sweep(logs: Path, *flags: str, **kwargs) -> subprocess.Popen:
+    return subprocess.Popen(sweep_command(logs, *flags, **kwargs), cwd=ROOT, env=subprocess_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def sqlite_url(logs: Path, study: str = STUDY) -> str:
+    return f"sqlite:///{logs / 'ppo' / 'optuna' / f'{study}.db'}"
+
+
+def load(url: str, study: str = STUDY):
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.load_study(study_name=study, storage=url)
+
+
+def states(study) -> dict:
+    out = {}
+    for t in study.get_trials(deepcopy=False):
+        out[t.state] = out.get(t.state, 0) + 1
+    return out
+
+
+def check(proc: subprocess.CompletedProcess, code: int = 0) -> None:
+    assert proc.returncode == code, f"exit {proc.returncode}, expected {code}\n{proc.stdout}\n{proc.stderr}"
+
+
+# -- PostgreSQL ---------------------------------------------------------------------------------------------------
+def _postgres_bin() -> str | None:
+    found = shutil.which("initdb")
+    if found:
+        return os.path.dirname(os.path.realpath(found))
+    candidates = sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"))
+    return os.path.dirname(candidates[-1]) if candidates else None
+
+
+@pytest.fixture(scope="session")
+def postgres_url():
+    """A PostgreSQL URL: ``FLUIDROLL_TEST_POSTGRES_URL``, or a throwaway server on loopback."""
+    url = os.environ.get("FLUIDROLL_TEST_POSTGRES_URL")
+    if url:
+        yield url
+        return
+    try:
+        import psycopg  # noqa: F401
+    except ImportError:
+        pytest.skip("no PostgreSQL driver: pip install -e '.[test]' installs psycopg")
+    bindir = _postgres_bin()
+    if bindir is None:
+        pytest.skip("no PostgreSQL server: set FLUIDROLL_TEST_POSTGRES_URL (.ci/run does) or install PostgreSQL "
+                    "(apt-get install postgresql) for a throwaway one")
+    as_user = []
+    folder = tempfile.mkdtemp(prefix="fluidroll-test-postgres.")
+    Path(folder, "password").write_text("fluidroll\n")
+    if os.geteuid() == 0:  # initdb and postgres refuse to run as root
+        try:
+            pg = pwd.getpwnam("postgres")
+        except KeyError:
+            shutil.rmtree(folder)
+            pytest.skip("running as root and there is no 'postgres' user to run a throwaway PostgreSQL server")
+        for path in (folder, os.path.join(folder, "password")):
+            os.chown(path, pg.pw_uid, pg.pw_gid)
+        as_user = ["runuser", "-u", "postgres", "--"]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    data = os.path.join(folder, "data")
+    steps = [
+        [*as_user, f"{bindir}/initdb", "-D", data, "-U", "fluidroll", f"--pwfile={folder}/password",
+         "--auth=scram-sha-256"],
+        [*as_user, f"{bindir}/pg_ctl", "-D", data, "-l", f"{folder}/server.log", "-w", "-t", "60", "-o",
+         f"-c listen_addresses=127.0.0.1 -p {port} -k {folder}", "start"],
+        [f"{bindir}/createdb", "-h", "127.0.0.1", "-p", str(port), "-U", "fluidroll", "fluidroll"],
+    ]
+    started = False
+    try:
+        for i, cmd in enumerate(steps):
+            proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120,
+                                  env={**os.environ, "PGPASSWORD": "fluidroll"})
+            if proc.returncode != 0:
+                pytest.skip(f"a throwaway PostgreSQL server did not start ({os.path.basename(cmd[len(as_user)])}: "
+                            f"{(proc.stderr or proc.stdout).strip()[-300:]})")
+            started = started or i == 1
+        yield f"postgresql://fluidroll:fluidroll@127.0.0.1:{port}/fluidroll"
+    finally:
+        if started:
+            subprocess.run([*as_user, f"{bindir}/pg_ctl", "-D", data, "-m", "fast", "-w", "stop"], cwd=folder,
+                           capture_output=True, timeout=60)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- the pieces ---------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", sorted(SEARCH_SPACES))
+def test_search_space_gives_valid_hyperparams(algo):
+    """Every space's samples make an algorithm, and its docstring documents every parameter it samples."""
+    from fluidroll_env.sb3 import make_sb3_env
+    from fluidroll_env.training import _algos
+
+    space = SEARCH_SPACES[algo]
+    base = load_hyperparams(str(ROOT / "agents" / "hyperparams" / f"{algo}.yml"), ENV_ID)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1), direction="maximize")
+    venv = make_sb3_env(ENV_ID, num_envs=2, seed=0)
+    try:
+        for _ in range(3):
+            trial = study.ask()
+            entry = {**base, **space(trial, 2)}
+            assert isinstance(entry["policy_kwargs"], str)
+            prepared = prepare_hyperparams(entry, algo)
+            model = _algos()[algo](prepared["policy"], venv, seed=0, **prepared["algo_kwargs"])
+            assert model.policy is not None
+            for name in trial.params:
+                assert name in space.__doc__, f"{algo}: {name} is searched but not in the docstring's table"
+            study.tell(trial, 0.0)
+    finally:
+        venv.close()
+
+
+def _trial(number: int, state, **user_attrs):
+    trial = optuna.trial.create_trial(state=state, value=1.0 if state == TrialState.COMPLETE else None,
+                                      user_attrs=user_attrs)
+    trial.number = number
+    return trial
+
+
+def test_budget_counts_ended_trials_but_not_interrupted_ones():
+    trials = [
+        _trial(0, TrialState.COMPLETE),
+        _trial(1, TrialState.PRUNED),
+        _trial(2, TrialState.FAIL, error="ValueError: x"),  # raised: counts
+        _trial(3, TrialState.FAIL, interrupted=True),  # Ctrl-C: queued again, does not count
+        _trial(4, TrialState.FAIL),  # its worker died; queued again as 6
+        _trial(5, TrialState.RUNNING),
+        _trial(6, TrialState.WAITING, retry_of=4),
+        _trial(7, TrialState.WAITING, retry_of=3),
+    ]
+    assert count_trials(trials) == (3, 1)
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning", "ignore::optuna.exceptions.ExperimentalWarning")
+def test_trial_of_a_dead_worker_is_queued_again(tmp_path):
+    """A RUNNING trial without heartbeat for the grace period is failed, queued again and not counted."""
+    from fluidroll_env.optimize import _make_storage
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = _make_storage(f"sqlite:///{tmp_path / 'study.db'}", heartbeat_interval=1, grace_period=1)
+    study = optuna.create_study(storage=storage, study_name="dead", direction="maximize")
+    trial = study.ask()
+    trial.suggest_float("learning_rate", 1e-5, 1e-2, log=True)
+    storage.record_heartbeat(trial._trial_id)  # what the worker's heartbeat thread does, then it dies
+    time.sleep(2.5)
+    optuna.storages.fail_stale_trials(study)
+    trials = study.get_trials(deepcopy=False)
+    assert [t.state for t in trials] == [TrialState.FAIL, TrialState.WAITING]
+    assert trials[1].user_attrs["retry_of"] == 0
+    assert trials[1].system_attrs["fixed_params"] == trials[0].params
+    assert count_trials(trials) == (0, 0)
+
+
+def test_results_of_degenerate_studies(tmp_path):
+    """No completed trial, then one: a report with placeholder plots, the YAML entry once there is a best."""
+    study = optuna.create_study(direction="maximize", study_name="degenerate")
+    study.add_trial(optuna.trial.create_trial(state=TrialState.FAIL, user_attrs={"error": "ValueError: bad"}))
+    paths = write_results(study, str(tmp_path / "a"), ENV_ID, "ppo", eval_episodes=2)
+    assert "yml" not in paths and not (tmp_path / "a" / "best_hyperparams.yml").exists()
+    for name in ("history.png", "importance.png", "trials.md", "trials.csv"):
+        assert (tmp_path / "a" / name).stat().st_size > 0
+    assert "No trial has completed" in (tmp_path / "a" / "trials.md").read_text()
+
+    entry = {"n_envs": 4, "n_timesteps": 2048, "policy": "MlpPolicy", "learning_rate": 1e-3,
+             "policy_kwargs": "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"}
+    study.add_trial(optuna.trial.create_trial(
+        value=1.5, params={"learning_rate": 1e-3},
+        distributions={"learning_rate": optuna.distributions.FloatDistribution(1e-5, 1e-2, log=True)},
+        user_attrs={"hyperparams": entry}))
+    paths = write_results(study, str(tmp_path / "b"), ENV_ID, "ppo", eval_episodes=2)
+    loaded = load_hyperparams(paths["yml"], ENV_ID)
+    assert loaded == entry
+    prepare_hyperparams(loaded, "ppo")
+    assert (tmp_path / "b" / "importance.png").stat().st_size > 0
+
+
+# -- the command --------------------------------------------------------------------------------------------------
+def test_sqlite_sweep_end_to_end(tmp_path):
+    logs = tmp_path / "logs"
+    check(run_sweep(logs, "--pruner", "none", n_trials=3))
+    study = load(sqlite_url(logs))
+    assert states(study) == {TrialState.COMPLETE: 3}
+    best = study.best_trial
+
+    folder = logs / "ppo" / "optuna" / STUDY
+    path = folder / "best_hyperparams.yml"
+    assert list(yaml.safe_load(path.read_text())) == [ENV_ID]
+    entry = load_hyperparams(str(path), ENV_ID)
+    prepared = prepare_hyperparams(entry, "ppo")
+    assert (prepared["n_envs"], prepared["n_timesteps"], prepared["policy"]) == (4, 2048, "MlpPolicy")
+    assert isinstance(entry["policy_kwargs"], str) and entry["policy_kwargs"].startswith("dict(")
+    assert entry["learning_rate"] == best.params["learning_rate"]
+    assert (entry["n_steps"], entry["n_epochs"]) == (128, 2)  # fixed with --hyperparams, not searched
+    assert "n_steps" not in best.params
+
+    with open(folder / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["number"]) for r in rows] == [0, 1, 2]
+    assert {r["state"] for r in rows} == {"COMPLETE"}
+    assert float(rows[best.number]["value"]) == pytest.approx(best.value)
+    assert {"duration_s", "params_learning_rate", "params_net_arch"} <= set(rows[0])
+    table = (folder / "trials.md").read_text()
+    assert table.count("| COMPLETE |") == 3 and f"Best: trial {best.number}" in table
+    for name in ("history.png", "importance.png"):
+        assert (folder / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _two_workers(logs: Path, url: str, study_name: str, *flags: str) -> None:
+    """Two worker processes on one study of 4 trials: exactly 4 trials, each run once, by both workers."""
+    args = ("--pruner", "none", *flags)
+    workers = [start_sweep(logs, *args, n_trials=4) for _ in range(2)]
+    outputs = [w.communicate(timeout=240)[0] for w in workers]
+    for w, out in zip(workers, outputs):
+        assert w.returncode == 0, out
+    study = load(url, study_name)
+    trials = study.get_trials(deepcopy=False)
+    assert states(study) == {TrialState.COMPLETE: 4}
+    assert sorted(t.number for t in trials) == [0, 1, 2, 3]
+    params = [tuple(sorted(t.params.items())) for t in trials]
+    assert len(set(params)) == 4, "two trials evaluated the same parameters"
+    assert len({t.user_attrs["worker"] for t in trials}) == 2, "one worker ran every trial"
+
+
+def test_two_workers_share_a_sqlite_study(tmp_path):
+    logs = tmp_path / "logs"
+    _two_workers(logs, sqlite_url(logs), STUDY)
+
+
+def test_two_workers_share_a_postgres_study(tmp_path, postgres_url):
+    name = f"test-two-workers-{uuid.uuid4().hex[:8]}"
+    try:
+        _two_workers(tmp_path / "logs", postgres_url, name, "--storage", postgres_url, "--study-name", name)
+        assert (tmp_path / "logs" / "ppo" / "optuna" / name / "best_hyperparams.yml").exists()
+    finally:
+        with contextlib.suppress(KeyError):
+            optuna.delete_study(study_name=name, storage=postgres_url)
+
+
+def test_failing_trials_do_not_stop_the_study(tmp_path):
+    logs = tmp_path / "logs"
+    # batch_size 1 makes PPO raise: every trial fails, each is recorded and the next one still runs.
+    proc = run_sweep(logs, n_trials=2, fixed=[*FIXED, "batch_size:1"])
+    check(proc, 1)
+    assert "No trial has completed" in proc.stdout
+    study = load(sqlite_url(logs))
+    assert states(study) == {TrialState.FAIL: 2}
+    assert all("batch_size" in t.user_attrs["error"] for t in study.trials)
+    folder = logs / "ppo" / "optuna" / STUDY
+    assert (folder / "trials.md").read_text().count("| FAIL |") == 2
+    assert not (folder / "best_hyperparams.yml").exists()
+
+    # The same study goes on: failed trials count towards --n-trials, one more completes it.
+    check(run_sweep(logs, "--pruner", "none", n_trials=3))
+    study = load(sqlite_url(logs))
+    assert states(study) == {TrialState.FAIL: 2, TrialState.COMPLETE: 1}
+    assert study.best_trial.number == 2
+    assert (folder / "best_hyperparams.yml").exists()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_stopped_worker_leaves_a_resumable_study(tmp_path, signum):
+    logs = tmp_path / "logs"
+    budget = ["-n", "8192", *TINY[2:]]  # trials of a few seconds, so that the signal lands in one
+    worker = start_sweep(logs, "--pruner", "none", n_trials=2, budget=budget)
+    url = sqlite_url(logs)
+    deadline = time.time() + 180
+    try:
+        while time.time() < deadline:  # wait for trial 0 to complete and trial 1 to start
+            time.sleep(0.3)
+            if worker.poll() is not None:
+                pytest.fail(f"the worker ended early:\n{worker.communicate()[0]}")
+            try:
+                found = states(load(url))
+            except Exception:  # the study does not exist yet
+                continue
+            if found.get(TrialState.COMPLETE) == 1 and found.get(TrialState.RUNNING) == 1:
+                break
+        else:
+            pytest.fail("trial 1 never started")
+        worker.send_signal(signum)
+        out = worker.communicate(timeout=120)[0]
+    finally:
+        if worker.poll() is None:
+            worker.kill()
+            worker.wait()
+    assert worker.returncode == 130, out
+    assert "Run the same command again" in out
+    study = load(url)
+    trials = {t.number: t for t in study.get_trials(deepcopy=False)}
+    assert states(study) == {TrialState.COMPLETE: 1, TrialState.FAIL: 1, TrialState.WAITING: 1}
+    assert trials[1].state == TrialState.FAIL and trials[1].user_attrs["interrupted"]
+    assert trials[2].user_attrs["retry_of"] == 1 and trials[2].system_attrs["fixed_params"] == trials[1].params
+    assert count_trials(list(trials.values())) == (1, 0)
+
+    # Running the same command again runs the interrupted trial's parameters, which completes the study.
+    check(run_sweep(logs, "--pruner", "none", n_trials=2, budget=budget))
+    study = load(url)
+    trials = {t.number: t for t in study.get_trials(deepcopy=False)}
+    assert states(study) == {TrialState.COMPLETE: 2, TrialState.FAIL: 1}
+    assert trials[2].state == TrialState.COMPLETE and trials[2].params == trials[1].params
+    assert count_trials(list(trials.values())) == (2, 0)
