@@ -412,7 +412,13 @@ class BestConstantTorque(ConstantTorque):
 
 
 class PDController(Controller):
-    r"""``pd``: hold the core in front of the carrier by feedback on its absolute angle.
+    r"""``pd``: hold the core at a chosen angle by feedback on its absolute angle (a cascade for tasks).
+
+    For the speed and goal tasks an outer loop sets the angle the inner law below holds (see
+    `targets`): lean the core forward to speed up, backward to slow down. Their gains were
+    tuned on a grid over seeded episodes 100–119 of ``FluidRollSpeed-v0`` (``speed_gain`` 1–8,
+    ``max_lean`` 0.5–1.6) and ``FluidRollGoal-v0`` (``goal_gain``, ``brake_gain`` 1–8,
+    ``max_lean`` 1–2), not on the benchmark seeds.
 
     The law (torques in N·m, angles in rad, rates in rad/s)::
 
@@ -446,14 +452,49 @@ class PDController(Controller):
 
     name = "pd"
 
-    def __init__(self, target: float = -1.6, kp_mNm: float = 4.0, kd_mNm: float = 0.1):
+    def __init__(self, target: float = -1.6, kp_mNm: float = 4.0, kd_mNm: float = 0.1, speed_gain: float = 4.0,
+                 goal_gain: float = 2.0, brake_gain: float = 2.0, max_lean: float = 1.5):
         super().__init__()
-        for label, value in (("target", target), ("kp_mNm", kp_mNm), ("kd_mNm", kd_mNm)):
+        for label, value in (("target", target), ("kp_mNm", kp_mNm), ("kd_mNm", kd_mNm),
+                             ("speed_gain", speed_gain), ("goal_gain", goal_gain), ("brake_gain", brake_gain),
+                             ("max_lean", max_lean)):
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"pd {label} must be a finite number, got {value!r}")
         self.target = float(target)
         self.kp = float(kp_mNm) * 1e-3
         self.kd = float(kd_mNm) * 1e-3
+        self.speed_gain = float(speed_gain)
+        self.goal_gain = float(goal_gain)
+        self.brake_gain = float(brake_gain)
+        self.max_lean = float(max_lean)
+        self.task = "distance"
+        self.radius = 0.145
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        base = env.unwrapped
+        self.task = getattr(getattr(base, "task", None), "name", "distance")
+        self.radius = base.params.body_radius
+
+    def targets(self, obs: np.ndarray) -> np.ndarray:
+        """The core angle φ* (rad) the inner loop holds, for (N, obs_dim) observations.
+
+        distance: the constant ``target``; speed: φ* = clip(−``speed_gain`` (v* − v), ±``max_lean``)
+        (rad per m/s); goal: φ* = clip(−``goal_gain`` (x* − x) + ``brake_gain`` v, ±``max_lean``)
+        (rad per m and per m/s), so the core leans forward to go and backward to brake. v* − v
+        and x* − x are read from the task's observation entries, v = R θ̇.
+        """
+        from .simulator import THETA_DOT_SCALE
+        from .tasks import GOAL_SCALE, SPEED_SCALE
+
+        if self.task == "speed":
+            error = obs[:, 8] * SPEED_SCALE
+            return np.clip(-self.speed_gain * error, -self.max_lean, self.max_lean)
+        if self.task == "goal":
+            error = obs[:, 7] * GOAL_SCALE
+            speed = obs[:, 2] * THETA_DOT_SCALE * self.radius
+            return np.clip(-self.goal_gain * error + self.brake_gain * speed, -self.max_lean, self.max_lean)
+        return np.full(obs.shape[0], self.target)
 
     def torques(self, obs: np.ndarray) -> np.ndarray:
         """The law's torques (N·m, before clipping) for (N, obs_dim) observations."""
@@ -462,13 +503,21 @@ class PDController(Controller):
         obs = np.asarray(obs, dtype=np.float64).reshape(-1, np.shape(obs)[-1])
         phi = np.arctan2(obs[:, 0], obs[:, 1])
         phi_dot = obs[:, 2] * THETA_DOT_SCALE + obs[:, 3] * GAMMA_DOT_SCALE
-        return self.kp * (phi - self.target) + self.kd * phi_dot
+        return self.kp * (phi - self.targets(obs)) + self.kd * phi_dot
 
     def act(self, obs, info):
         return self.torque_action(float(self.torques(obs)[0]))
 
     def details(self) -> dict:
-        return {"target_rad": self.target, "kp_mNm_per_rad": self.kp * 1e3, "kd_mNm_s_per_rad": self.kd * 1e3}
+        out = {"task": self.task, "kp_mNm_per_rad": self.kp * 1e3, "kd_mNm_s_per_rad": self.kd * 1e3}
+        if self.task == "speed":
+            out.update(speed_gain_rad_s_per_m=self.speed_gain, max_lean_rad=self.max_lean)
+        elif self.task == "goal":
+            out.update(goal_gain_rad_per_m=self.goal_gain, brake_gain_rad_s_per_m=self.brake_gain,
+                       max_lean_rad=self.max_lean)
+        else:
+            out["target_rad"] = self.target
+        return out
 
 
 # -- optimal --------------------------------------------------------------------------------------
@@ -869,7 +918,8 @@ class SB3Agent(Controller):
 # -- specs ----------------------------------------------------------------------------------------
 
 CONTROLLER_KINDS = (
-    "zero", "const:<torque in mN·m>", "const:best", "paper-exp", "pd[:target=..,kp=..,kd=..]",
+    "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
+    "pd[:target=..,kp=..,kd=..,speed_gain=..,goal_gain=..,brake_gain=..,max_lean=..]",
     "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..]", "<model>.zip", "<algo>:<model>.zip",
     "<run folder>",
 )
@@ -930,8 +980,10 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
             raise ValueError(f"controller {spec!r}: const needs a torque in mN·m or 'best', got {arg!r}") from None
         return ConstantTorque(value)
     if kind == "pd":
-        opts = _options(spec, arg, {"target": float, "kp": float, "kd": float})
-        ctrl = PDController(target=opts.get("target", -1.6), kp_mNm=opts.get("kp", 4.0), kd_mNm=opts.get("kd", 0.1))
+        opts = _options(spec, arg, {"target": float, "kp": float, "kd": float, "speed_gain": float,
+                                    "goal_gain": float, "brake_gain": float, "max_lean": float})
+        renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
+        ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
     if kind == "optimal":

@@ -118,6 +118,21 @@ TASK_METRICS: dict[str, tuple[Metric, ...]] = {
         Metric("max_abs_phi_rad", "max |φ|", "rad", "largest |φ| of the core's absolute angle wrapped to [−π, π]",
                lambda tr: float(np.max(np.abs(_wrap(tr.phi))))),
     ),
+    "speed": (
+        Metric("rms_speed_error", "RMS speed error", "m/s", "root mean square of v − v* over the episode's steps",
+               lambda tr: float(np.sqrt(np.mean(tr["speed_error"][1:] ** 2)))),
+        Metric("mean_abs_speed_error", "mean |v − v*|", "m/s", "mean absolute speed error over the steps",
+               lambda tr: float(np.mean(np.abs(tr["speed_error"][1:])))),
+    ),
+    "goal": (
+        Metric("success", "success rate", "", "1 if the carrier settled at the goal for the hold time, else 0",
+               lambda tr: float(tr["success"][-1])),
+        Metric("final_distance_to_goal", "final |x* − x|", "m", "distance to the goal at the episode's end",
+               lambda tr: float(abs(tr["distance_to_goal"][-1]))),
+        Metric("time_to_settle", "time to settle", "s",
+               "time at which the hold was complete (the episode's length if it never was)",
+               lambda tr: float(tr["time"][-1])),
+    ),
 }
 """Metrics added by each task, by task name."""
 

@@ -13,7 +13,9 @@ TRACE_KEYS = ("time", "theta", "theta_dot", "gamma", "gamma_dot", "x", "motor_to
 
 @dataclass
 class Trajectory:
-    """One episode: the info entries of `TRACE_KEYS` at every control instant (reset included).
+    """One episode: the scalar info entries (`TRACE_KEYS` and the task's) at every control instant.
+
+    The reset instant is included.
 
     ``traces[k]`` is an array of length steps + 1 (``motor_torque[j]`` is the torque held over
     the step that ended at instant j, 0 at reset); ``rewards`` has one entry per step.
@@ -52,5 +54,6 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
         rewards.append(reward)
         if terminated or truncated:
             break
-    traces = {k: np.array([row[k] for row in rows], dtype=float) for k in TRACE_KEYS}
+    keys = [k for k, v in rows[0].items() if isinstance(v, (bool, int, float)) and all(k in r for r in rows)]
+    traces = {k: np.array([row[k] for row in rows], dtype=float) for k in keys}
     return Trajectory(traces=traces, rewards=np.array(rewards, dtype=float))

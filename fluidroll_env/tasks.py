@@ -10,7 +10,7 @@ task           id                     episode    goal
 =============  =====================  =========  ===============================================
 ``distance``   ``FluidRoll-v0``       4 s        roll as far as possible (the paper's question)
 ``speed``      ``FluidRollSpeed-v0``  10 s       hold a target speed that changes once
-``goal``       ``FluidRollGoal-v0``   10 s       roll to a target position and stop there
+``goal``       ``FluidRollGoal-v0``   10 s       roll to a target 2–10 m away and stop there
 =============  =====================  =========  ===============================================
 """
 
@@ -116,7 +116,8 @@ class SpeedTask(Task):
 
     Reward terms (their sum, at most 1 per step):
 
-    * ``tracking`` = exp(−((v − v*) / σ)²) with σ = ``tolerance`` (0.2 m/s), in (0, 1];
+    * ``tracking`` = exp(−((v − v*) / σ)²) with σ = ``tolerance`` (0.5 m/s), in (0, 1]: about
+      1 − ((v − v*) / σ)² for small errors, so maximising it minimises the mean square error;
     * ``control`` = −``ctrl_weight`` · a² (``ctrl_weight`` 0.05; the env's ``ctrl_cost_weight``
       is not used by this task).
 
@@ -131,7 +132,7 @@ class SpeedTask(Task):
     variables = ("first_target", "second_target", "switch_time")
     terms = ("tracking", "control")
 
-    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=0.2, ctrl_weight=0.05):
+    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=0.5, ctrl_weight=0.05):
         self.speed_range = tuple(float(v) for v in speed_range)
         self.switch_range = tuple(float(v) for v in switch_range)
         self.tolerance = float(tolerance)
@@ -171,24 +172,34 @@ class SpeedTask(Task):
         return f"SpeedTask(speed_range={self.speed_range}, switch_range={self.switch_range})"
 
 
-GOAL_SCALE = 1.0  # m per unit of the goal observation
+GOAL_SCALE = 5.0  # m per unit of the coarse goal observation
+FINE_DISTANCE = 0.1  # m: scale of the fine goal observation tanh((x* − x) / 0.1 m)
+FINE_SPEED = 0.1  # m/s: scale of the fine speed observation tanh(v / 0.1 m/s)
 
 
 class GoalTask(Task):
     """Roll to a target position x* (m) and stay there.
 
-    Per episode, x* is drawn uniformly from ``goal_range`` (default 1–3 m ahead of the start,
-    x = R θ). Episodes last 10 s (500 steps of 20 ms). The episode terminates, with a bonus,
-    once the carrier has stayed within ``tolerance`` (0.05 m) of x* at a speed below
-    ``speed_tolerance`` (0.05 m/s) for ``hold_seconds`` (1 s) without a break.
+    Per episode, x* is drawn uniformly from ``goal_range`` (default 2–10 m ahead of the start,
+    x = R θ): far enough that getting there and stopping within the 10 s episode (500 steps
+    of 20 ms) takes hard acceleration and well-timed braking. The carrier is *settled* while
+    it is within ``tolerance`` (0.05 m) of x* at a speed below ``speed_tolerance`` (0.05 m/s);
+    the episode terminates, with a bonus, once it has stayed settled for ``hold_seconds``
+    (1 s) without a break: a success.
 
-    Observation extra: the signed distance to the goal x* − x, ÷ 1 m (bounds ±10).
+    Observation extras: the distance to the goal x* − x ÷ 5 m (bounds ±10), the same near
+    the goal, tanh((x* − x) / 0.1 m), the speed near zero, tanh(v / 0.1 m/s), and the settled
+    time so far as a fraction of ``hold_seconds`` (the last three in [−1, 1] or [0, 1]).
 
     Reward terms:
 
-    * ``distance`` = −|x* − x| · dt / 1 m: the distance to the goal, integrated over time;
+    * ``progress`` = (|x* − x| before the step − |x* − x| after it) / 1 m: the distance to the
+      goal gained in the step (over an episode, the initial distance less the final one);
+    * ``distance`` = −``distance_weight`` · |x* − x| · dt / 1 m: the distance to the goal,
+      integrated over time, so that getting there sooner pays (``distance_weight`` 0.1 per s);
     * ``speed`` = −``speed_weight`` · |v| · exp(−|x* − x| / 0.1 m) · dt: speed near the goal
       (``speed_weight`` 1 s/m);
+    * ``settled`` = ``settle_reward`` · dt while settled (``settle_reward`` 2 per s);
     * ``bonus`` = ``bonus`` (10) in the step that completes the hold, else 0;
     * ``control`` = −``ctrl_weight`` · a² · dt (``ctrl_weight`` 0.1).
 
@@ -198,20 +209,22 @@ class GoalTask(Task):
 
     name = "goal"
     episode_seconds = 10.0
-    extra_observations = ("distance_to_goal",)
-    extra_low = np.array([-10.0], dtype=np.float32)
-    extra_high = np.array([10.0], dtype=np.float32)
+    extra_observations = ("distance_to_goal", "distance_to_goal_fine", "speed_fine", "hold_fraction")
+    extra_low = np.array([-10.0, -1.0, -1.0, 0.0], dtype=np.float32)
+    extra_high = np.array([10.0, 1.0, 1.0, 1.0], dtype=np.float32)
     variables = ("goal", "hold_time")
-    terms = ("distance", "speed", "bonus", "control")
+    terms = ("progress", "distance", "speed", "settled", "bonus", "control")
 
-    def __init__(self, goal_range=(1.0, 3.0), tolerance=0.05, speed_tolerance=0.05, hold_seconds=1.0,
-                 bonus=10.0, speed_weight=1.0, ctrl_weight=0.1):
+    def __init__(self, goal_range=(2.0, 10.0), tolerance=0.05, speed_tolerance=0.05, hold_seconds=1.0,
+                 bonus=10.0, distance_weight=0.1, speed_weight=1.0, settle_reward=2.0, ctrl_weight=0.1):
         self.goal_range = tuple(float(v) for v in goal_range)
         self.tolerance = float(tolerance)
         self.speed_tolerance = float(speed_tolerance)
         self.hold_seconds = float(hold_seconds)
         self.bonus = float(bonus)
+        self.distance_weight = float(distance_weight)
         self.speed_weight = float(speed_weight)
+        self.settle_reward = float(settle_reward)
         self.ctrl_weight = float(ctrl_weight)
         if not self.goal_range[0] <= self.goal_range[1]:
             raise ValueError(f"goal_range must be (low, high), got {goal_range}")
@@ -227,7 +240,16 @@ class GoalTask(Task):
         return sim.task_state[:, 0] - sim.radius * sim.states[:, THETA]
 
     def observation_extras(self, sim):
-        return (self.distance_to_goal(sim) / GOAL_SCALE)[:, None]
+        error = self.distance_to_goal(sim)
+        return np.stack(
+            [
+                error / GOAL_SCALE,
+                np.tanh(error / FINE_DISTANCE),
+                np.tanh(_speed(sim) / FINE_SPEED),
+                sim.task_state[:, 1] / self.hold_seconds,
+            ],
+            axis=1,
+        )
 
     def step(self, sim, prev_theta, action):
         error = self.distance_to_goal(sim)
@@ -236,9 +258,12 @@ class GoalTask(Task):
         hold = np.where(settled, sim.task_state[:, 1] + sim.dt, 0.0)
         sim.task_state[:, 1] = hold
         done = hold >= self.hold_seconds - 1e-9
+        previous = sim.task_state[:, 0] - sim.radius * prev_theta
         terms = {
-            "distance": -np.abs(error) * sim.dt / GOAL_SCALE,
+            "progress": np.abs(previous) - np.abs(error),
+            "distance": -self.distance_weight * np.abs(error) * sim.dt,
             "speed": -self.speed_weight * np.abs(speed) * np.exp(-np.abs(error) / 0.1) * sim.dt,
+            "settled": np.where(settled, self.settle_reward * sim.dt, 0.0),
             "bonus": np.where(done, self.bonus, 0.0),
             "control": _control_cost(sim, action, self.ctrl_weight * sim.dt),
         }

@@ -11,7 +11,8 @@
 * ``replay_buffer.pkl`` (off-policy algorithms) and ``<env>/vecnormalize.pkl``
   (when ``normalize`` is on);
 * ``<env>/config.yml``, ``<env>/args.yml``, ``<env>/command.txt``: the resolved
-  hyper-parameters, the arguments and the command line;
+  hyper-parameters, the arguments and the command line; ``<env>/summary.json``: the step
+  count and wall-clock seconds of the training;
 * ``monitor.csv`` and, with ``--tensorboard-log``, TensorBoard logs that include
   the physical diagnostics (distance and passes over the top per episode).
 
@@ -35,7 +36,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from .atomic import atomic_save, write_text
+from .atomic import atomic_save, write_json, write_text
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
 __all__ = ["ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET"]
@@ -296,6 +297,14 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
             print(f"Continue with: python train.py --algo {config.algo} --env {config.env} -i {model_path}")
     venv.close()
     eval_env.close()
+    summary = {
+        "num_timesteps": int(model.num_timesteps),
+        "start_timesteps": int(start),
+        "seconds": round(seconds, 1),
+        "interrupted": interrupted,
+        "model": os.path.basename(model_path),
+    }
+    write_json(os.path.join(params_dir, "summary.json"), summary)
     return {
         "run_dir": run_dir,
         "model_path": model_path,
