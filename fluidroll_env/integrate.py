@@ -324,7 +324,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
 
 
 @njit(**_JIT)
-def _advance_serial(states, torques, dt, p, method, h_max, rtol, atol, passes):
+def _advance_rows(states, torques, p, passes, dt, method, h_max, rtol, atol):
     for i in range(states.shape[0]):
         passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
 
@@ -335,6 +335,9 @@ def _worker_count() -> int:
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
 
+
+WORKERS = _worker_count()
+"""Threads a large batch is split over: the cores this process may run on."""
 
 PARALLEL_THRESHOLD = 512
 """Batches at least this large are split over a thread pool (one thread per core); the
@@ -347,13 +350,36 @@ _pool_pid: int | None = None
 def _thread_pool() -> ThreadPoolExecutor:
     global _pool, _pool_pid
     if _pool is None or _pool_pid != os.getpid():  # a forked child needs its own threads
-        _pool = ThreadPoolExecutor(max_workers=_worker_count(), thread_name_prefix="fluidroll")
+        _pool = ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="fluidroll")
         _pool_pid = os.getpid()
     return _pool
 
 
+def run_rows(kernel, rows: tuple, scalars: tuple, parallel: bool | None = None) -> None:
+    """Call the compiled ``kernel(*rows, *scalars)`` on a batch, split over threads when it pays.
+
+    ``rows`` are arrays whose first axis is the batch (the kernel treats each row on its own);
+    by default batches of at least `PARALLEL_THRESHOLD` rows are cut into a few chunks per
+    core, each run by a thread of a pool (the kernels release the GIL).
+    """
+    n = rows[0].shape[0]
+    if parallel is None:
+        parallel = n >= PARALLEL_THRESHOLD and WORKERS > 1
+    if not parallel:
+        kernel(*rows, *scalars)
+        return
+    # A few chunks per thread even out robots whose steps cost more (reversals, adaptive steps).
+    bounds = np.linspace(0, n, min(n, 2 * WORKERS) + 1).astype(int)
+    pool = _thread_pool()
+    futures = [
+        pool.submit(kernel, *(r[a:b] for r in rows), *scalars) for a, b in zip(bounds[:-1], bounds[1:]) if b > a
+    ]
+    for future in futures:
+        future.result()
+
+
 def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_SETTINGS, parallel=None):
-    """Advance a batch of states in place by ``dt`` s; the low-level entry of every environment.
+    """Advance a batch of states in place by ``dt`` s.
 
     Args:
         states: (N, 7) C-contiguous float64 array, updated in place.
@@ -366,25 +392,10 @@ def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_
         parallel: split the batch over one thread per core (True) or not (False); by default
             only for N ≥ `PARALLEL_THRESHOLD` on a machine with several cores.
     """
-    n = states.shape[0]
-    workers = _worker_count()
-    if parallel is None:
-        parallel = n >= PARALLEL_THRESHOLD and workers > 1
-    args = (settings.code, settings.h_max, settings.rtol, settings.atol)
-    if not parallel:
-        _advance_serial(states, torques, dt, param_matrix, *args, passes)
-        return
-    # A few chunks per thread even out robots whose steps cost more (reversals, adaptive steps).
-    bounds = np.linspace(0, n, min(n, 2 * workers) + 1).astype(int)
-    futures = [
-        _thread_pool().submit(
-            _advance_serial, states[a:b], torques[a:b], dt, param_matrix[a:b], *args, passes[a:b]
-        )
-        for a, b in zip(bounds[:-1], bounds[1:])
-        if b > a
-    ]
-    for future in futures:
-        future.result()
+    run_rows(
+        _advance_rows, (states, torques, param_matrix, passes),
+        (dt, settings.code, settings.h_max, settings.rtol, settings.atol), parallel,
+    )
 
 
 def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SETTINGS):

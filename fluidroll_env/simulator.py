@@ -27,7 +27,7 @@ from .dynamics import (
     THETA_DOT,
     rest_state,
 )
-from .integrate import DEFAULT_SETTINGS, IntegratorSettings, advance_inplace
+from .integrate import DEFAULT_SETTINGS, IntegratorSettings, advance_one, run_rows
 from .params import P_BODY_RADIUS, P_STROKE_LENGTH, FluidRollParams, kernel_parameters, randomization_ranges
 from .tasks import Task, make_task
 
@@ -69,6 +69,21 @@ def _observe(states, param_matrix, low, high, out):
         out[i, 6] = s[STROKE]
         for k in range(7):
             out[i, k] = min(max(out[i, k], low[k]), high[k])
+
+
+@njit(**_JIT)
+def _step_rows(states, actions, params, passes, prev_theta, time, circulations, motor_torque,
+               max_torque, dt, method, h_max, rtol, atol):
+    """One control step of every robot, with its bookkeeping (the simulator's inner loop)."""
+    for i in range(states.shape[0]):
+        prev_theta[i] = states[i, THETA]
+        torque = actions[i] * max_torque
+        k = advance_one(states[i], torque, dt, params[i], method, h_max, rtol, atol)
+        passes[i] = k
+        motor_torque[i] = torque
+        if k >= 0:  # a failed step is undone: the clock and the counter stay
+            time[i] += dt
+            circulations[i] += k
 
 
 def _check_positive(name: str, value, allow_zero: bool = False) -> float:
@@ -206,19 +221,18 @@ class FluidRollSimulator:
             mask of the robots whose integration failed (non-finite or exploding state). A
             failed robot's step is undone: its state and clock stay as they were.
         """
-        prev_theta = self.states[:, THETA].copy()
-        torques = actions * self.max_torque
-        advance_inplace(self.states, torques, self.dt, self.param_matrix, self._passes, self.integrator)
+        prev_theta = np.empty(self.num_robots)
+        s = self.integrator
+        run_rows(
+            _step_rows,
+            (self.states, actions, self.param_matrix, self._passes, prev_theta, self.time, self.circulations,
+             self.motor_torque),
+            (self.max_torque, self.dt, s.code, s.h_max, s.rtol, s.atol),
+        )
         failed = self._passes < 0
-        if failed.any():
-            self.time += np.where(failed, 0.0, self.dt)
-            self.circulations += np.where(failed, 0, self._passes)
-        else:
-            self.time += self.dt
-            self.circulations += self._passes
-        self.motor_torque[:] = torques
         terms, terminated = self.task.step(self, prev_theta, actions)
-        rewards = sum(terms.values())
+        values = list(terms.values())
+        rewards = sum(values[1:], values[0])
         return rewards, terminated, terms, failed
 
     # -- views -----------------------------------------------------------------------

@@ -78,6 +78,9 @@ def _speed(sim) -> np.ndarray:
 
 
 def _control_cost(sim, action, weight) -> np.ndarray:
+    """(N,) −weight · a²."""
+    if weight == 0.0:
+        return np.zeros(sim.num_robots)
     return -weight * action * action
 
 
@@ -118,7 +121,7 @@ class SpeedTask(Task):
 
     * ``tracking`` = exp(−((v − v*) / σ)²) with σ = ``tolerance`` (0.5 m/s), in (0, 1]: about
       1 − ((v − v*) / σ)² for small errors, so maximising it minimises the mean square error;
-    * ``control`` = −``ctrl_weight`` · a² (``ctrl_weight`` 0.05; the env's ``ctrl_cost_weight``
+    * ``control`` = −``ctrl_weight`` · a² (``ctrl_weight`` 0.01; the env's ``ctrl_cost_weight``
       is not used by this task).
 
     Never terminates. ``info`` adds ``target_speed``, ``speed`` and ``speed_error`` (m/s).
@@ -132,7 +135,7 @@ class SpeedTask(Task):
     variables = ("first_target", "second_target", "switch_time")
     terms = ("tracking", "control")
 
-    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=0.5, ctrl_weight=0.05):
+    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=0.5, ctrl_weight=0.01):
         self.speed_range = tuple(float(v) for v in speed_range)
         self.switch_range = tuple(float(v) for v in switch_range)
         self.tolerance = float(tolerance)

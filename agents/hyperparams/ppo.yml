@@ -16,3 +16,37 @@ FluidRoll-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
+# The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency).
+FluidRollRandom-v0:
+  n_envs: 16
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
+# Reach a goal 2-10 m away and stop there: longer rollouts, a decaying learning rate and a KL
+# limit keep the policy from unlearning how to stop once it has found it.
+FluidRollGoal-v0:
+  n_envs: 16
+  n_timesteps: !!float 3e6
+  policy: 'MlpPolicy'
+  n_steps: 512
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: lin_3e-4
+  target_kl: 0.03
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
