@@ -105,6 +105,22 @@ def latest_run_id(log_path: str, env_id: str) -> int:
     return best
 
 
+def new_run_dir(log_path: str, env_id: str) -> str:
+    """Create and return the next run folder ``<log_path>/<env_id>_<n>``.
+
+    Creating the folder claims its number, so runs started at the same time never share one.
+    """
+    os.makedirs(log_path, exist_ok=True)
+    n = latest_run_id(log_path, env_id) + 1
+    while True:
+        path = os.path.join(log_path, f"{env_id}_{n}")
+        try:
+            os.mkdir(path)
+            return path
+        except FileExistsError:
+            n += 1
+
+
 def _yaml_dump(data: dict) -> str:
     """Plain YAML with sorted keys: readable by ``yaml.safe_load`` and by rl-baselines3-zoo's tools."""
     return yaml.safe_dump(dict(data), sort_keys=True)
@@ -230,7 +246,7 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
     env_kwargs = {**prepared["env_kwargs"], **config.env_kwargs}
 
     log_path = os.path.join(config.log_folder, config.algo)
-    run_dir = os.path.join(log_path, f"{config.env}_{latest_run_id(log_path, config.env) + 1}")
+    run_dir = new_run_dir(log_path, config.env)
     params_dir = os.path.join(run_dir, config.env)
     os.makedirs(params_dir, exist_ok=True)
     write_text(os.path.join(params_dir, "config.yml"), _yaml_dump(saved_hyperparams))
