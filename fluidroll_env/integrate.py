@@ -266,14 +266,18 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
 BLOW_UP_RATE = 1e4
 """A carrier or core rate (rad/s) beyond which the integration is taken to have blown up."""
 
+MAX_SEGMENTS = 1_000_000
+"""Most integration segments (stretches between stroke reversals) in one control step; a step
+that needs more (a stroke of atoms, a rod of no mass) fails rather than end short of ``dt``."""
+
 
 @njit(**_JIT)
 def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     """Advance one robot's state (length-7 array, in place) by ``dt`` seconds at constant ``torque``.
 
     Returns the number of times the core passed over the top of the pipe, or −1 if the
-    integration produced a non-finite state or a rate above `BLOW_UP_RATE`; the state is
-    then left exactly as it was.
+    integration produced a non-finite state or a rate above `BLOW_UP_RATE`, or could not
+    reach ``dt`` within `MAX_SEGMENTS` stroke reversals; the state is then left exactly as it was.
     """
     if method == 0:
         method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
@@ -289,7 +293,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     s = state[STROKE]
     remaining = dt
     passes = 0
-    for _ in range(1_000_000):
+    for _ in range(MAX_SEGMENTS):
         if remaining <= 0.0:
             break
         t_rev = stroke_reversal_time(d, v, s, accel, stroke_length)
@@ -311,7 +315,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         if not math.isfinite(y[1]):
             break
     finite = math.isfinite(y[0]) and math.isfinite(y[2])
-    if not (finite and abs(y[1]) < BLOW_UP_RATE and abs(y[3]) < BLOW_UP_RATE):
+    if not (finite and abs(y[1]) < BLOW_UP_RATE and abs(y[3]) < BLOW_UP_RATE) or remaining > 0.0:
         return -1
     state[THETA] = y[0]
     state[THETA_DOT] = y[1]
