@@ -24,14 +24,24 @@ Example:
 
 from __future__ import annotations
 
+import inspect
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from .vector import FluidRollVectorEnv
+from .env import validate_actions
+from .simulator import parse_reset_options
+from .vector import RESET_OPTIONS, FluidRollVectorEnv
 
-__all__ = ["FluidRollVecEnv", "make_sb3_env"]
+__all__ = ["FluidRollVecEnv", "make_sb3_env", "fluidroll_spec", "ENV_KWARGS"]
+
+ENV_KWARGS = tuple(
+    name for name in inspect.signature(FluidRollVectorEnv.__init__).parameters
+    if name not in ("self", "num_envs", "autoreset_mode")
+)
+"""The env keyword arguments `FluidRollVecEnv` passes on to the vector env."""
 
 # Sub-env attributes that `get_attr` answers, and whether they are per sub-env.
 _SHARED_ATTRS = (
@@ -42,16 +52,24 @@ _PER_ENV_ATTRS = ("params", "state", "np_random")
 _SETTABLE_ATTRS = ("max_torque", "ctrl_cost_weight", "reset_noise_scale")
 
 
-def _spec_kwargs(env_id: str) -> tuple[dict, int | None, gym.envs.registration.EnvSpec]:
+_VECTOR_ENTRY_POINT = "fluidroll_env.vector:FluidRollVectorEnv"
+
+
+def fluidroll_spec(env_id: str) -> gym.envs.registration.EnvSpec:
+    """The registration of a FluidRoll env id; ``ValueError`` listing the registered ids for any other."""
+    fluid_ids = sorted(k for k, s in gym.registry.items() if s.vector_entry_point == _VECTOR_ENTRY_POINT)
     try:
         spec = gym.spec(env_id)
-    except gym.error.Error as exc:
-        fluid_ids = sorted(k for k in gym.registry if "FluidRoll" in k)
-        raise ValueError(f"unknown env id {env_id!r}; registered FluidRoll ids: {fluid_ids}") from exc
-    if spec.vector_entry_point != "fluidroll_env.vector:FluidRollVectorEnv":
-        raise ValueError(
-            f"{env_id!r} is not a FluidRoll environment (its vector entry point is {spec.vector_entry_point!r})"
-        )
+    except gym.error.Error:
+        spec = None
+    if spec is None or spec.vector_entry_point != _VECTOR_ENTRY_POINT:
+        reason = "unknown env id" if spec is None else "not a FluidRoll environment:"
+        raise ValueError(f"{reason} {env_id!r}; registered FluidRoll ids: {', '.join(fluid_ids)}")
+    return spec
+
+
+def _spec_kwargs(env_id: str) -> tuple[dict, int | None, gym.envs.registration.EnvSpec]:
+    spec = fluidroll_spec(env_id)
     return dict(spec.kwargs), spec.max_episode_steps, spec
 
 
@@ -70,6 +88,9 @@ class FluidRollVecEnv(VecEnv):
     def __init__(self, num_envs: int, env_id: str = "FluidRoll-v0", seed: int | None = None,
                  step_infos: bool = False, **env_kwargs):
         kwargs, max_steps, spec = _spec_kwargs(env_id)
+        unknown = sorted(set(env_kwargs) - set(ENV_KWARGS))
+        if unknown:
+            raise TypeError(f"unknown env keyword argument(s) {unknown}; valid: {', '.join(ENV_KWARGS)}")
         kwargs.update(env_kwargs)
         self.venv = FluidRollVectorEnv(
             num_envs, max_episode_steps=kwargs.pop("max_episode_steps", max_steps),
@@ -94,7 +115,19 @@ class FluidRollVecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs, 1)
+        # Checked here, so that a bad action raises before anything is sent (and changes nothing).
+        self._actions = validate_actions(actions, self.num_envs)
+
+    def set_options(self, options=None) -> None:
+        """Options of the next reset (one dict for all sub-envs, or a list of N); checked now."""
+        previous = self._options
+        super().set_options(options)
+        try:
+            for opts in self._options:
+                parse_reset_options(opts, valid=RESET_OPTIONS)
+        except ValueError:
+            self._options = previous
+            raise
 
     def step_wait(self):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)

@@ -33,7 +33,7 @@ from .tasks import Task, make_task
 
 __all__ = [
     "FluidRollSimulator", "OBSERVATION_NAMES", "OBSERVATION_SCALES",
-    "STATE_OPTION_KEYS", "MAX_START_RATE",
+    "STATE_OPTION_KEYS", "MAX_START_RATE", "parse_reset_options",
 ]
 
 # Observation entries and the constants that scale them to order one.
@@ -184,7 +184,7 @@ class FluidRollSimulator:
         exactly; the others take their rest values and no noise is drawn. With randomisation,
         the robot's parameters are drawn first, then the start noise, then the task variables.
         """
-        state_opts = _parse_options(options)
+        state_opts = parse_reset_options(options)
         if self.randomize:
             lows = [low for _, low, _ in self.randomize]
             highs = [high for _, _, high in self.randomize]
@@ -293,15 +293,20 @@ class FluidRollSimulator:
         return infos
 
 
-def _parse_options(options) -> dict | None:
-    """Validate ``reset(options=...)``; return the exact start values, or None for a noisy start."""
+def parse_reset_options(options, valid: tuple[str, ...] = ("state",)) -> dict | None:
+    """Validate ``reset(options=...)``; return the exact start values, or None for a noisy start.
+
+    ``valid`` names the options the caller accepts (the vector env adds ``"reset_mask"``, which
+    it handles itself). Raises ``ValueError`` listing the valid keys for an unknown one, and for
+    a start value that is not a finite number or a rate beyond ±`MAX_START_RATE` rad/s.
+    """
     if options is None:
         return None
     if not isinstance(options, Mapping):
         raise ValueError(f"reset options must be a dict, got {type(options).__name__}")
-    unknown = sorted(set(options) - {"state"})
+    unknown = sorted(set(options) - set(valid))
     if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}; valid options: ['state']")
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {sorted(valid)}")
     if "state" not in options or options["state"] is None:
         return None
     state = options["state"]

@@ -11,10 +11,13 @@ from gymnasium.vector.utils import batch_space
 
 from .env import validate_actions
 from .integrate import DEFAULT_SETTINGS
-from .simulator import FluidRollSimulator
+from .simulator import FluidRollSimulator, parse_reset_options
 from .tasks import Task
 
-__all__ = ["FluidRollVectorEnv"]
+__all__ = ["FluidRollVectorEnv", "RESET_OPTIONS"]
+
+RESET_OPTIONS = ("reset_mask", "state")
+"""The keys ``FluidRollVectorEnv.reset(options=...)`` accepts."""
 
 
 class FluidRollVectorEnv(VectorEnv):
@@ -127,6 +130,7 @@ class FluidRollVectorEnv(VectorEnv):
         ``seed``: None (keep each sub-env's generator, creating it if needed), an int s
         (sub-env i gets s + i) or a list of N ints or None.
         """
+        parse_reset_options(options, valid=RESET_OPTIONS)  # a bad option raises before anything changes
         options = dict(options) if options else {}
         mask = options.pop("reset_mask", None)
         if mask is None:
