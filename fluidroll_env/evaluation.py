@@ -403,9 +403,12 @@ def markdown_table(results: dict) -> str:
 
     Columns: mean ± std return, then for the distance task the mean distance (m), the ratios
     of the mean return to ``const:best`` and to ``optimal`` (– where that reference is
-    absent), the mean passes over the top per episode and the mean |T_m| (mN·m).
+    absent), the mean passes over the top per episode, the mean |T_m| (mN·m), and for other
+    tasks the mean of each of the task's own metrics.
     """
     metrics = results["metrics"]
+    shown = {"return", "distance_m", "circulations", "mean_abs_torque_mNm", "max_abs_phi_rad"}
+    extra = [k for k in metrics if k not in shown]
     head = ["controller", "return (mean ± std)"]
     if "distance_m" in metrics:
         head.append("distance (m)")
@@ -413,6 +416,9 @@ def markdown_table(results: dict) -> str:
     if "circulations" in metrics:
         head.append("circulations / episode")
     head.append("mean \\|T_m\\| (mN·m)")
+    for key in extra:
+        unit = metrics[key]["unit"]
+        head.append(metrics[key]["label"].replace("|", "\\|") + (f" ({unit})" if unit else ""))
     rows = []
     for c in results["controllers"]:
         s = c["summary"]
@@ -423,6 +429,7 @@ def markdown_table(results: dict) -> str:
         if "circulations" in metrics:
             row.append(_fmt(s["circulations"]["mean"], 2))
         row.append(_fmt(s["mean_abs_torque_mNm"]["mean"], 4))
+        row += [_fmt(s[key]["mean"], 4) for key in extra]
         rows.append(row)
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]

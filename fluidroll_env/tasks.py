@@ -119,9 +119,9 @@ class SpeedTask(Task):
 
     Reward terms (their sum, at most 1 per step):
 
-    * ``tracking`` = exp(−((v − v*) / σ)²) with σ = ``tolerance`` (0.5 m/s), in (0, 1]: about
-      1 − ((v − v*) / σ)² for small errors, so maximising it minimises the mean square error;
-    * ``control`` = −``ctrl_weight`` · a² (``ctrl_weight`` 0.01; the env's ``ctrl_cost_weight``
+    * ``tracking`` = 1 − min((v − v*)², e_max²) / e_max² with e_max = ``tolerance`` (1.5 m/s), in
+      [0, 1]: while |v − v*| < e_max, maximising it is minimising the mean square speed error;
+    * ``control`` = −``ctrl_weight`` · a² (``ctrl_weight`` 0.001; the env's ``ctrl_cost_weight``
       is not used by this task).
 
     Never terminates. ``info`` adds ``target_speed``, ``speed`` and ``speed_error`` (m/s).
@@ -135,7 +135,7 @@ class SpeedTask(Task):
     variables = ("first_target", "second_target", "switch_time")
     terms = ("tracking", "control")
 
-    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=0.5, ctrl_weight=0.01):
+    def __init__(self, speed_range=(0.3, 1.5), switch_range=(3.0, 7.0), tolerance=1.5, ctrl_weight=0.001):
         self.speed_range = tuple(float(v) for v in speed_range)
         self.switch_range = tuple(float(v) for v in switch_range)
         self.tolerance = float(tolerance)
@@ -161,7 +161,7 @@ class SpeedTask(Task):
     def step(self, sim, prev_theta, action):
         error = _speed(sim) - self.target(sim)
         terms = {
-            "tracking": np.exp(-((error / self.tolerance) ** 2)),
+            "tracking": 1.0 - np.minimum(error * error, self.tolerance**2) / self.tolerance**2,
             "control": _control_cost(sim, action, self.ctrl_weight),
         }
         return terms, np.zeros(sim.num_robots, dtype=bool)

@@ -72,14 +72,14 @@ def test_speed_target_changes_once_inside_the_documented_ranges():
 
 
 def test_speed_tracking_term_is_bounded_and_peaks_at_zero_error():
-    """The tracking term lies in (0, 1] and is 1 exactly when the speed equals the target."""
+    """The tracking term lies in [0, 1], is 1 at zero error and falls with the square of the error."""
     env = gym.make("FluidRollSpeed-v0")
     env.reset(seed=0)
     for _ in range(100):
         _, _, _, _, info = env.step(np.array([0.8], np.float32))
         tracking = info["reward_terms"]["tracking"]
-        assert 0.0 < tracking <= 1.0
-        assert tracking == pytest.approx(np.exp(-((info["speed_error"] / 0.5) ** 2)))
+        assert 0.0 <= tracking <= 1.0
+        assert tracking == pytest.approx(max(0.0, 1.0 - (info["speed_error"] / 1.5) ** 2))
 
 
 def test_goal_terminates_with_the_bonus_after_a_one_second_hold():
