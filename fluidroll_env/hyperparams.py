@@ -39,8 +39,11 @@ def load_hyperparams(path: str, env_id: str) -> dict:
             table = yaml.safe_load(f)
     except yaml.YAMLError as exc:
         where = getattr(exc, "problem_mark", None)
-        line = f" at line {where.line + 1}" if where is not None else ""
-        raise HyperparamError(f"hyper-parameter file {path} is not valid YAML{line}: {exc}") from None
+        line = f" at line {where.line + 1}, column {where.column + 1}" if where is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise HyperparamError(f"hyper-parameter file {path} is not valid YAML{line}: {problem}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise HyperparamError(f"hyper-parameter file {path} cannot be read: {exc}") from None
     if not isinstance(table, dict):
         raise HyperparamError(f"hyper-parameter file {path} must map env ids to settings, got {type(table).__name__}")
     entry = table.get(env_id, table.get("default"))
@@ -86,13 +89,18 @@ def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters"
     bad = sorted(set(entry) & set(UNSUPPORTED_KEYS))
     if bad:
         raise HyperparamError(f"{source}: {bad} are not supported by FluidRoll's trainer (its envs need no wrappers)")
-    out = {
-        "n_envs": int(entry.pop("n_envs", 1)),
-        "n_timesteps": int(float(entry.pop("n_timesteps", 1e6))),
-        "policy": entry.pop("policy", "MlpPolicy"),
-        "normalize": entry.pop("normalize", False),
-        "env_kwargs": dict(entry.pop("env_kwargs", None) or {}),
-    }
+    try:
+        out = {
+            "n_envs": int(entry.pop("n_envs", 1)),
+            "n_timesteps": int(float(entry.pop("n_timesteps", 1e6))),
+            "policy": entry.pop("policy", "MlpPolicy"),
+            "normalize": entry.pop("normalize", False),
+            "env_kwargs": dict(entry.pop("env_kwargs", None) or {}),
+        }
+        noise_std = float(entry.pop("noise_std", 0.1))
+    except (TypeError, ValueError) as exc:
+        raise HyperparamError(f"{source}: n_envs, n_timesteps and noise_std must be numbers and env_kwargs "
+                              f"a mapping ({exc})") from None
     if out["n_envs"] < 1 or out["n_timesteps"] < 1:
         raise HyperparamError(
             f"{source}: n_envs and n_timesteps must be positive, got {out['n_envs']}, {out['n_timesteps']}"
@@ -100,7 +108,6 @@ def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters"
     if isinstance(out["normalize"], str):
         raise HyperparamError(f"{source}: normalize must be true or false, got {out['normalize']!r}")
     noise_type = entry.pop("noise_type", None)
-    noise_std = float(entry.pop("noise_std", 0.1))
     for key in ("learning_rate", "clip_range"):
         value = entry.get(key)
         if isinstance(value, str):
@@ -121,8 +128,36 @@ def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters"
         if noise_type not in kinds:
             raise HyperparamError(f"{source}: noise_type must be one of {sorted(kinds)}, got {noise_type!r}")
         entry["action_noise"] = kinds[noise_type](mean=np.zeros(1), sigma=noise_std * np.ones(1))
+    _check_algo_kwargs(entry, algo, source)
     out["algo_kwargs"] = entry
     return out
+
+
+SET_BY_TRAINER = {"seed": "--seed", "device": "--device", "tensorboard_log": "-tb", "verbose": "-v"}
+"""Keyword arguments of the algorithm that the trainer sets from its own flags."""
+
+
+def _check_algo_kwargs(kwargs: dict, algo: str, source: str) -> None:
+    """Raise ``HyperparamError`` for a key the algorithm's constructor does not take, listing those it does."""
+    import inspect
+
+    import stable_baselines3
+
+    cls = getattr(stable_baselines3, algo.upper(), None)
+    if cls is None:
+        return
+    taken = [name for name in inspect.signature(cls.__init__).parameters
+             if name not in ("self", "policy", "env", "_init_setup_model", *SET_BY_TRAINER)]
+    flags = sorted(set(kwargs) & set(SET_BY_TRAINER))
+    if flags:
+        raise HyperparamError(f"{source}: {', '.join(flags)} cannot be a hyper-parameter; use "
+                              f"{', '.join(SET_BY_TRAINER[k] for k in flags)} instead")
+    zoo = [k for k in ZOO_KEYS if "action_noise" in taken or not k.startswith("noise_")]
+    # `action_noise` is built from the zoo's noise_type: report it under that name.
+    unknown = sorted({"noise_type" if k == "action_noise" else k for k in set(kwargs) - set(taken)})
+    if unknown:
+        raise HyperparamError(f"{source}: unknown hyper-parameter(s) {unknown} for {cls.__name__}; valid: "
+                              f"{', '.join([*zoo, *(k for k in taken if k != 'action_noise')])}")
 
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
