@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import inspect
 import io
 import math
 import os
@@ -295,9 +296,12 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
     try:
         env = gym.make(env_id, **env_kwargs)
     except gym.error.Error as exc:
-        raise ValueError(f"cannot make env {env_id!r}: {exc}") from None
+        raise ValueError(f"cannot make env {env_id!r}: {exc} "
+                         f"Registered FluidRoll ids: {', '.join(fluidroll_env.fluidroll_ids())}") from None
     except TypeError as exc:
-        raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}") from None
+        valid = [name for name in inspect.signature(fluidroll_env.FluidRollEnv).parameters]
+        raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}; "
+                         f"FluidRoll envs take {', '.join(valid)}") from None
     seeds = [int(seed) + j for j in range(episodes)]
     metrics = metrics_for(env)
     try:

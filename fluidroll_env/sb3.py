@@ -31,11 +31,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
+from . import fluidroll_spec
 from .env import validate_actions
 from .simulator import parse_reset_options
 from .vector import RESET_OPTIONS, FluidRollVectorEnv
 
-__all__ = ["FluidRollVecEnv", "make_sb3_env", "fluidroll_spec", "ENV_KWARGS"]
+__all__ = ["FluidRollVecEnv", "make_sb3_env", "ENV_KWARGS"]
 
 ENV_KWARGS = tuple(
     name for name in inspect.signature(FluidRollVectorEnv.__init__).parameters
@@ -50,22 +51,6 @@ _SHARED_ATTRS = (
 )
 _PER_ENV_ATTRS = ("params", "state", "np_random")
 _SETTABLE_ATTRS = ("max_torque", "ctrl_cost_weight", "reset_noise_scale")
-
-
-_VECTOR_ENTRY_POINT = "fluidroll_env.vector:FluidRollVectorEnv"
-
-
-def fluidroll_spec(env_id: str) -> gym.envs.registration.EnvSpec:
-    """The registration of a FluidRoll env id; ``ValueError`` listing the registered ids for any other."""
-    fluid_ids = sorted(k for k, s in gym.registry.items() if s.vector_entry_point == _VECTOR_ENTRY_POINT)
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error:
-        spec = None
-    if spec is None or spec.vector_entry_point != _VECTOR_ENTRY_POINT:
-        reason = "unknown env id" if spec is None else "not a FluidRoll environment:"
-        raise ValueError(f"{reason} {env_id!r}; registered FluidRoll ids: {', '.join(fluid_ids)}")
-    return spec
 
 
 def _spec_kwargs(env_id: str) -> tuple[dict, int | None, gym.envs.registration.EnvSpec]:
