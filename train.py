@@ -8,13 +8,16 @@
 Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
 (rl-baselines3-zoo's format); command-line values override them. Runs are
 written in the zoo's layout under --log-folder. Ctrl-C (or SIGTERM) saves the
-model and exits with a message saying how to continue.
+model and exits (status 130) with the command that continues the run; a killed
+run continues from its last checkpoint (--save-freq) with -i <run folder>. Bad
+options exit with status 2 and a one-line message, before any run folder is made.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "agents", "hyperparams")
@@ -79,6 +82,17 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def main(argv=None) -> int:
+    # A background job of a non-interactive shell starts with SIGINT ignored; Ctrl-C and
+    # `kill -INT` must still stop the run (and save it, once training has started).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("train.py: interrupted before training started; nothing to save", file=sys.stderr)
+        return 130
+
+
+def _main(argv=None) -> int:
     import fluidroll_env  # noqa: F401  (registers the envs)
     from fluidroll_env.hyperparams import HyperparamError, parse_key_values
     from fluidroll_env.training import TrainConfig, train
@@ -112,11 +126,17 @@ def main(argv=None) -> int:
     except (HyperparamError, ValueError, FileNotFoundError) as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
-    if result["interrupted"] or args.benchmark_episodes <= 0:
+    if result["interrupted"]:
+        return 130
+    if args.benchmark_episodes <= 0:
         return 0
     from fluidroll_env.evaluation import benchmark_run
 
-    benchmark_run(result["run_dir"], episodes=args.benchmark_episodes, seed=0)
+    try:
+        benchmark_run(result["run_dir"], episodes=args.benchmark_episodes, seed=0)
+    except KeyboardInterrupt:
+        print(f"train.py: benchmark interrupted; the trained run is complete in {result['run_dir']}", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -751,7 +751,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     """
     import optuna
 
-    from .training import _sigterm_as_keyboard_interrupt
+    from .training import _stop_signals
 
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.INFO if config.verbose > 0 else optuna.logging.WARNING)
@@ -773,7 +773,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     threads = [threading.Thread(target=_worker, args=(setup, storage, lock, i, errors), daemon=True,
                                 name=f"sweep-worker-{i}") for i in range(config.n_jobs)]
     interrupted = False
-    with _sigterm_as_keyboard_interrupt():
+    with _stop_signals():
         try:
             for t in threads:
                 t.start()

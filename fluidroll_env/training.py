@@ -16,8 +16,17 @@
 * ``monitor.csv`` and, with ``--tensorboard-log``, TensorBoard logs that include
   the physical diagnostics (distance and passes over the top per episode).
 
-Every file is written atomically. Training envs are the batched simulator
-behind the SB3 adapter; evaluation envs are separate.
+Every file is written atomically (``monitor.csv`` and the TensorBoard logs, which
+grow line by line, excepted). Training envs are the batched simulator behind the SB3
+adapter; evaluation envs are separate.
+
+Everything that can be checked before training (algorithm, env id, hyper-parameters,
+env keyword arguments, the model to continue) is checked before the run folder is
+created; a run that still fails to start removes its folder. Ctrl-C (SIGINT) or SIGTERM
+during training saves the model, its replay buffer and normalisation statistics, and
+prints the command that continues the run; a second signal while saving is ignored, so
+the save always completes. A killed run (SIGKILL) continues from its last checkpoint
+with ``-i <run folder>``.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ import glob
 import os
 import re
 import shlex
+import shutil
 import signal
 import sys
 import time
@@ -39,7 +49,10 @@ import yaml
 from .atomic import atomic_save, write_json, write_text
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
-__all__ = ["ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET"]
+__all__ = [
+    "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
+    "continue_command",
+]
 
 EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` so that they differ from training."""
@@ -159,36 +172,70 @@ def _companion(model_path: str, kind: str, default: str) -> str:
     return default
 
 
-def load_model(algo: str, path: str, **kwargs):
-    """Load an SB3 model, turning a truncated or foreign file into a one-line ``ValueError``."""
+def _reason(exc: BaseException) -> str:
+    """The first line of an exception's message (its type when it has none)."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0]}" if text else type(exc).__name__
+
+
+def check_model_file(algo: str, path: str) -> None:
+    """Raise a one-line ``ValueError`` unless ``path`` is an SB3 model archive saved by ``algo``.
+
+    Reads only the archive's directory and its ``data`` entry, so it is cheap; `load_model`
+    does the rest.
+    """
     import zipfile
 
-    cls = _algos()[algo]
+    from .controllers import detect_algorithm
+
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{path} is not a Stable-Baselines3 model (not a zip archive; truncated or foreign?)")
+    saved_by = detect_algorithm(path)  # a foreign archive raises, naming it
+    if saved_by != algo:
+        raise ValueError(f"{path} was saved by {saved_by.upper()}, not {algo.upper()}; pass --algo {saved_by}")
+
+
+def load_model(algo: str, path: str, **kwargs):
+    """Load an SB3 model, turning a truncated or foreign file into a one-line ``ValueError``."""
+    check_model_file(algo, path)
     try:
-        return cls.load(path, **kwargs)
-    except (zipfile.BadZipFile, KeyError, EOFError, RuntimeError, ValueError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"{path} cannot be loaded as a {algo.upper()} model: {reason}") from None
+        return _algos()[algo].load(path, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - whatever a damaged file makes SB3 raise
+        raise ValueError(f"{path} cannot be loaded as a {algo.upper()} model: {_reason(exc)}") from None
+
+
+def _load_companion(what: str, path: str, load):
+    """``load(path)`` for a replay buffer or normalisation file, with a one-line ``ValueError`` if it fails."""
+    try:
+        return load(path)
+    except Exception as exc:  # noqa: BLE001 - truncated pickles raise anything
+        raise ValueError(f"{what} {path} cannot be loaded (truncated or foreign?): {_reason(exc)}; "
+                         "move it away to continue without it") from None
+
+
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
-def _sigterm_as_keyboard_interrupt():
-    """Within the block, SIGTERM raises KeyboardInterrupt so that it saves like Ctrl-C."""
+def _stop_signals(handler=_raise_keyboard_interrupt):
+    """Within the block, SIGINT and SIGTERM call ``handler`` (by default: raise KeyboardInterrupt).
 
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
+    SIGINT gets its handler even where the process started with it ignored (a background job
+    of a non-interactive shell), so that Ctrl-C and ``kill -INT`` always save like SIGTERM.
+    Outside the main thread, where signals cannot be handled, it does nothing.
+    """
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, handler)
     except ValueError:  # not the main thread
-        yield
-        return
+        pass
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env, n_envs: int, total: int,
@@ -211,31 +258,81 @@ def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env
 
 
 def save_run_state(model, run_dir: str, params_dir: str, env_id: str, algo: str) -> str:
-    """Save the model (and replay buffer, normalisation statistics) atomically; returns the model path."""
+    """Save the model (and replay buffer, normalisation statistics) atomically; returns the model path.
+
+    The companions are written first, so that a model file present means they are too.
+    """
     from stable_baselines3.common.vec_env import VecNormalize
 
-    path = os.path.join(run_dir, f"{env_id}.zip")
-    atomic_save(model.save, path, suffix=".zip")
     if algo in OFF_POLICY and getattr(model, "replay_buffer", None) is not None:
         atomic_save(model.save_replay_buffer, os.path.join(run_dir, "replay_buffer.pkl"), suffix=".pkl")
     venv = model.get_env()
     if isinstance(venv, VecNormalize):
         atomic_save(venv.save, os.path.join(params_dir, "vecnormalize.pkl"))
+    path = os.path.join(run_dir, f"{env_id}.zip")
+    atomic_save(model.save, path, suffix=".zip")
     return path
+
+
+_CONTINUE_FLAGS = (
+    ("seed", "--seed"), ("n_envs", "--n-envs"), ("log_folder", "-f"), ("eval_freq", "--eval-freq"),
+    ("eval_episodes", "--eval-episodes"), ("save_freq", "--save-freq"), ("device", "--device"),
+    ("tensorboard_log", "-tb"), ("conf_file", "-conf"), ("verbose", "-v"),
+)
+
+
+def continue_command(config: TrainConfig, model_path: str, n_timesteps: int, script: str = "train.py") -> str:
+    """The ``train.py`` command that continues ``config``'s run from ``model_path`` for ``n_timesteps`` steps.
+
+    It repeats every option of ``config`` that differs from the default, so the continuation
+    trains as the interrupted run did and writes into the same log folder.
+    """
+    default = TrainConfig()
+    args = ["python", script, "--algo", config.algo, "--env", config.env, "-i", model_path, "-n", str(n_timesteps)]
+    for name, flag in _CONTINUE_FLAGS:
+        value = getattr(config, name)
+        if value != getattr(default, name):
+            args += [flag, str(value)]
+    if not config.progress:
+        args.append("--no-progress")
+    for name, flag in (("env_kwargs", "--env-kwargs"), ("hyperparams", "--hyperparams")):
+        if getattr(config, name):
+            args += [flag, *(f"{k}:{v!r}" for k, v in getattr(config, name).items())]
+    return shlex.join(args)
+
+
+def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict):
+    """The training and evaluation envs; bad env keyword arguments raise a one-line ``ValueError``."""
+    from .sb3 import make_sb3_env
+
+    try:
+        venv = make_sb3_env(config.env, num_envs=n_envs, seed=config.seed, monitor=False, **env_kwargs)
+        eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=True, **env_kwargs)
+    except TypeError as exc:
+        raise ValueError(f"--env-kwargs {env_kwargs}: {exc}") from None
+    return venv, eval_env
 
 
 def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = None) -> dict:
     """Train an agent as ``config`` says; returns a summary (paths, step count, interrupted?).
 
     ``hyperparams_dir`` holds ``<algo>.yml``; ``argv`` is recorded in ``command.txt``.
+    SIGINT and SIGTERM raise KeyboardInterrupt throughout: during training it saves the run
+    and returns (``interrupted`` True); before training it propagates, leaving no run folder.
     """
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+    with _stop_signals():
+        return _train(config, hyperparams_dir, argv)
 
-    from .sb3 import make_sb3_env
+
+def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) -> dict:
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from . import fluidroll_spec
 
     if config.algo not in ALGOS:
         raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
+    fluidroll_spec(config.env)  # an unknown env id lists the registered ones
     conf_file = config.conf_file or os.path.join(hyperparams_dir, f"{config.algo}.yml")
     entry = load_hyperparams(conf_file, config.env)
     entry.update(config.hyperparams)
@@ -244,47 +341,61 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
     n_envs = config.n_envs if config.n_envs > 0 else prepared["n_envs"]
     n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
     env_kwargs = {**prepared["env_kwargs"], **config.env_kwargs}
-
-    log_path = os.path.join(config.log_folder, config.algo)
-    run_dir = new_run_dir(log_path, config.env)
-    params_dir = os.path.join(run_dir, config.env)
-    os.makedirs(params_dir, exist_ok=True)
-    write_text(os.path.join(params_dir, "config.yml"), _yaml_dump(saved_hyperparams))
-    args = dataclasses.asdict(config)
-    args.update(n_envs=n_envs, n_timesteps=n_timesteps, env_kwargs=env_kwargs)
-    write_text(os.path.join(params_dir, "args.yml"), _yaml_dump(OrderedDict((k, args[k]) for k in sorted(args))))
-    command = " ".join(shlex.quote(a) for a in (sys.orig_argv if argv is None else ["python", *argv]))
-    write_text(os.path.join(params_dir, "command.txt"), command)
-
-    torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
-    venv = make_sb3_env(config.env, num_envs=n_envs, seed=config.seed, monitor=False, **env_kwargs)
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    venv = VecMonitor(venv, filename=os.path.join(run_dir, "monitor.csv"), info_keywords=("x", "circulations"))
-    eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=True, **env_kwargs)
-    if prepared["normalize"]:
-        norm_kwargs = prepared["normalize"] if isinstance(prepared["normalize"], dict) else {}
-        venv = VecNormalize(venv, **norm_kwargs)
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **norm_kwargs)
-
-    cls = _algos()[config.algo]
-    tensorboard = config.tensorboard_log or None
     continuing = bool(config.trained_agent)
     if continuing:
         path = resolve_trained_agent(config.trained_agent, config.env)
-        folder = os.path.dirname(path)
-        stats = _companion(path, "vecnormalize", os.path.join(folder, config.env, "vecnormalize.pkl"))
-        if prepared["normalize"] and os.path.isfile(stats):
-            venv = VecNormalize.load(stats, venv.venv)
-        model = load_model(config.algo, path, env=venv, device=config.device, tensorboard_log=tensorboard)
-        buffer = _companion(path, "replay_buffer", os.path.join(folder, "replay_buffer.pkl"))
-        if config.algo in OFF_POLICY and os.path.isfile(buffer):
-            model.load_replay_buffer(buffer)
-        if config.verbose > 0:
-            print(f"Continuing {path} from step {model.num_timesteps:,}", flush=True)
-    else:
-        model = cls(prepared["policy"], venv, seed=config.seed, device=config.device, tensorboard_log=tensorboard,
-                    verbose=0, **prepared["algo_kwargs"])
+        check_model_file(config.algo, path)
+    torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
+    venv, eval_env = _make_envs(config, n_envs, env_kwargs)
+
+    # Everything that can be checked has been: claim the run folder. Should the model still
+    # fail to build or load, or a signal arrive, the folder goes again (nothing was trained).
+    log_path = os.path.join(config.log_folder, config.algo)
+    run_dir = new_run_dir(log_path, config.env)
+    params_dir = os.path.join(run_dir, config.env)
+    try:
+        os.makedirs(params_dir, exist_ok=True)
+        write_text(os.path.join(params_dir, "config.yml"), _yaml_dump(saved_hyperparams))
+        args = dataclasses.asdict(config)
+        args.update(n_envs=n_envs, n_timesteps=n_timesteps, env_kwargs=env_kwargs)
+        write_text(os.path.join(params_dir, "args.yml"),
+                   _yaml_dump(OrderedDict((k, args[k]) for k in sorted(args))))
+        command = " ".join(shlex.quote(a) for a in (sys.orig_argv if argv is None else ["python", *argv]))
+        write_text(os.path.join(params_dir, "command.txt"), command)
+
+        venv = VecMonitor(venv, filename=os.path.join(run_dir, "monitor.csv"),
+                          info_keywords=("x", "circulations"))
+        if prepared["normalize"]:
+            norm_kwargs = prepared["normalize"] if isinstance(prepared["normalize"], dict) else {}
+            venv = VecNormalize(venv, **norm_kwargs)
+            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **norm_kwargs)
+
+        cls = _algos()[config.algo]
+        tensorboard = config.tensorboard_log or None
+        if continuing:
+            folder = os.path.dirname(path)
+            stats = _companion(path, "vecnormalize", os.path.join(folder, config.env, "vecnormalize.pkl"))
+            if prepared["normalize"] and os.path.isfile(stats):
+                venv = _load_companion("normalisation statistics", stats,
+                                       lambda p: VecNormalize.load(p, venv.venv))
+            model = load_model(config.algo, path, env=venv, device=config.device, tensorboard_log=tensorboard)
+            buffer = _companion(path, "replay_buffer", os.path.join(folder, "replay_buffer.pkl"))
+            if config.algo in OFF_POLICY and os.path.isfile(buffer):
+                _load_companion("replay buffer", buffer, model.load_replay_buffer)
+            if config.verbose > 0:
+                print(f"Continuing {path} from step {model.num_timesteps:,}", flush=True)
+        else:
+            try:
+                model = cls(prepared["policy"], venv, seed=config.seed, device=config.device,
+                            tensorboard_log=tensorboard, verbose=0, **prepared["algo_kwargs"])
+            except (TypeError, ValueError, AssertionError) as exc:
+                raise HyperparamError(f"{conf_file} [{config.env}]: {cls.__name__} rejects the "
+                                      f"hyper-parameters: {_reason(exc)}") from None
+    except BaseException:
+        venv.close()
+        eval_env.close()
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise
 
     start = model.num_timesteps
     callbacks = _make_callbacks(config, run_dir, params_dir, eval_env, n_envs, n_timesteps, start)
@@ -294,33 +405,37 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
         print(f"Training {config.algo.upper()} on {config.env} for {n_timesteps:,} steps ({n_envs} envs); "
               f"run folder {run_dir}", flush=True)
     try:
-        with _sigterm_as_keyboard_interrupt():
-            model.learn(n_timesteps, callback=callbacks, reset_num_timesteps=not continuing,
-                        tb_log_name=f"{config.env}_{os.path.basename(run_dir).rsplit('_', 1)[1]}")
+        model.learn(n_timesteps, callback=callbacks, reset_num_timesteps=not continuing,
+                    tb_log_name=f"{config.env}_{os.path.basename(run_dir).rsplit('_', 1)[1]}")
     except KeyboardInterrupt:
         interrupted = True
-    finally:
+    # From here on the run is saved and reported to the end: further signals are ignored.
+    with _stop_signals(signal.SIG_IGN):
         for cb in callbacks:
             if hasattr(cb, "close"):
                 cb.close()
-    with _sigterm_as_keyboard_interrupt(), contextlib.suppress(KeyboardInterrupt):
-        model_path = save_run_state(model, run_dir, params_dir, config.env, config.algo)
-    seconds = time.time() - t0
-    if config.verbose > 0:
-        state = "Interrupted" if interrupted else "Finished"
-        print(f"{state} at step {model.num_timesteps:,} after {seconds:.0f} s; model saved to {model_path}")
         if interrupted:
-            print(f"Continue with: python train.py --algo {config.algo} --env {config.env} -i {model_path}")
-    venv.close()
-    eval_env.close()
-    summary = {
-        "num_timesteps": int(model.num_timesteps),
-        "start_timesteps": int(start),
-        "seconds": round(seconds, 1),
-        "interrupted": interrupted,
-        "model": os.path.basename(model_path),
-    }
-    write_json(os.path.join(params_dir, "summary.json"), summary)
+            print(f"Interrupted at step {model.num_timesteps:,}: saving the model (further signals are ignored "
+                  "until it is written) ...", file=sys.stderr, flush=True)
+        model_path = save_run_state(model, run_dir, params_dir, config.env, config.algo)
+        seconds = time.time() - t0
+        remaining = start + n_timesteps - model.num_timesteps
+        if config.verbose > 0:
+            state = "Interrupted" if interrupted else "Finished"
+            print(f"{state} at step {model.num_timesteps:,} after {seconds:.0f} s; model saved to {model_path}")
+        if interrupted and remaining > 0:
+            script = argv[0] if argv else "train.py"
+            print(f"Continue with: {continue_command(config, model_path, remaining, script)}", flush=True)
+        venv.close()
+        eval_env.close()
+        summary = {
+            "num_timesteps": int(model.num_timesteps),
+            "start_timesteps": int(start),
+            "seconds": round(seconds, 1),
+            "interrupted": interrupted,
+            "model": os.path.basename(model_path),
+        }
+        write_json(os.path.join(params_dir, "summary.json"), summary)
     return {
         "run_dir": run_dir,
         "model_path": model_path,
