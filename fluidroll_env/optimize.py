@@ -314,10 +314,12 @@ class _Setup:
     """What every trial of this worker shares: the resolved options, the stop flag and the lock."""
 
     def __init__(self, config: SweepConfig, hyperparams_dir: str):
+        from . import fluidroll_spec
         from .training import ALGOS
 
         if config.algo not in ALGOS:
             raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
+        fluidroll_spec(config.env)  # an unknown env id lists the registered ones, before any file is made
         for name in ("n_trials", "n_jobs", "n_evaluations", "eval_episodes"):
             if getattr(config, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")
