@@ -25,12 +25,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import io
-import json
+import functools
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -38,6 +36,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from .atomic import atomic_save, write_json, write_text
 from .controllers import ConstantTorque, PaperExponential
 from .params import FluidRollParams
 from .rollout import Trajectory, run_episode
@@ -156,16 +155,27 @@ class _Envs:
         self._envs.clear()
 
 
+def _whole(traj: Trajectory, what: str) -> Trajectory:
+    """``traj``, unless the env cut it short on a numerical error: then a ``ValueError`` saying so."""
+    failed = traj.traces.get("numerical_error")
+    if failed is not None and failed.any():
+        t = traj["time"][-1]
+        raise ValueError(f"the run {what} hit a numerical error in the step after t = {t:g} s (the env truncated "
+                         "it): these parameters are too extreme to integrate, and the study needs whole runs")
+    return traj
+
+
 def run_constant_torque(torque_mNm: float, params=None, *, dt: float = 0.02, duration: float = PAPER_DURATION,
                         _envs: _Envs | None = None) -> Trajectory:
     """Case 1: the trajectory under a constant motor torque ``torque_mNm`` (mN·m) from rest.
 
     ``params``: a `FluidRollParams` or a mapping of field overrides; ``dt``: control step (s);
-    ``duration``: run length (s).
+    ``duration``: run length (s). Raises ``ValueError`` if the integration fails (the env's
+    numerical error, possible only with extreme parameters) rather than return a cut-short run.
     """
     envs = _envs or _Envs(as_params(params), dt, duration)
     try:
-        return run_episode(envs.get(torque_mNm), ConstantTorque(torque_mNm))
+        return _whole(run_episode(envs.get(torque_mNm), ConstantTorque(torque_mNm)), f"at {torque_mNm:g} mN·m")
     finally:
         if _envs is None:
             envs.close()
@@ -177,11 +187,13 @@ def run_exponential_torque(initial_rate: float, params=None, *, dt: float = 0.02
     """Case 2: the trajectory under T_m = ``initial_mNm`` e^(−t/``tau``) mN·m from θ̇(0) = ``initial_rate`` rad/s.
 
     t is the time (s) at the start of each control step; the other states start at rest.
+    Raises ``ValueError`` on a numerical error, as `run_constant_torque` does.
     """
     envs = _envs or _Envs(as_params(params), dt, duration)
     try:
         options = {"state": {"theta_dot": float(initial_rate)}}
-        return run_episode(envs.get(initial_mNm), PaperExponential(initial_mNm, tau), options=options)
+        traj = run_episode(envs.get(initial_mNm), PaperExponential(initial_mNm, tau), options=options)
+        return _whole(traj, f"from θ̇(0) = {initial_rate:g} rad/s")
     finally:
         if _envs is None:
             envs.close()
@@ -914,25 +926,6 @@ def _figures(runs: StudyRuns) -> dict[str, Callable]:
 # -- writing -------------------------------------------------------------------------------------
 
 
-def _atomic_write(path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_outputs(runs: StudyRuns, results: dict, out: str, *, figures: bool = True,
                   progress: Callable[[str], None] | None = None) -> list[str]:
     """Write results.json, claims.md and (if ``figures``) the five PNGs into folder ``out``; returns the paths."""
@@ -948,18 +941,18 @@ def write_outputs(runs: StudyRuns, results: dict, out: str, *, figures: bool = T
             if progress is not None:
                 progress(name)
             fig = build()
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            plt.close(fig)
             path = os.path.join(out, name)
-            _atomic_write(path, buf.getvalue())
+            try:
+                atomic_save(functools.partial(fig.savefig, format="png", dpi=110), path)
+            finally:
+                plt.close(fig)
             written.append(path)
     path = os.path.join(out, "claims.md")
-    _atomic_write(path, claims_markdown(results).encode("utf-8"))
+    write_text(path, claims_markdown(results))
     written.append(path)
     path = os.path.join(out, "results.json")
     payload = {**results, "files": [os.path.basename(p) for p in written] + ["results.json"]}
-    _atomic_write(path, (json.dumps(payload, indent=2, ensure_ascii=False, allow_nan=False) + "\n").encode("utf-8"))
+    write_json(path, payload, ensure_ascii=False, allow_nan=False)
     written.append(path)
     return written
 
@@ -1084,12 +1077,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--scan-range needs 0 < LOW < HIGH (mN·m), got {low} {high}")
     if not (math.isfinite(args.tolerance) and args.tolerance > 0):
         parser.error(f"--tolerance must be finite and > 0 (mN·m), got {args.tolerance}")
+    try:  # before the study, not after it
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"--out {args.out}: cannot create the folder ({exc.strerror})")
 
     start = time.perf_counter()
-    results = run_study(params, out=args.out, figures=not args.no_figures, torques=args.torques,
-                        initial_rates=args.initial_rates, scan_points=args.scan_points, scan_range=(low, high),
-                        tolerance=args.tolerance, dt=args.dt, duration=args.duration,
-                        progress=not args.no_progress)
+    try:
+        results = run_study(params, out=args.out, figures=not args.no_figures, torques=args.torques,
+                            initial_rates=args.initial_rates, scan_points=args.scan_points, scan_range=(low, high),
+                            tolerance=args.tolerance, dt=args.dt, duration=args.duration,
+                            progress=not args.no_progress)
+    except ValueError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
     crit = results["critical_torque"]
     changed = results["model"]["params_changed"]
     print(f"model: {'Table I defaults' if not changed else ', '.join(f'{k}={v}' for k, v in changed.items())}, "
