@@ -14,6 +14,7 @@ fluidroll_env.controllers.make_controller.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -47,6 +48,11 @@ def main(argv=None) -> int:
     from fluidroll_env.evaluation import evaluate, markdown_table, parse_env_kwargs
 
     args = parse_args(argv)
+    try:  # before the episodes, not after them
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as exc:
+        print(f"evaluate.py: error: --out {args.out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
+        return 2
     try:
         results = evaluate(
             args.env,

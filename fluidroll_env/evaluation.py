@@ -55,6 +55,7 @@ import os
 import platform
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -188,7 +189,8 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
     """Run ``controller`` on the episodes ``env.reset(seed=s)``, ``s`` in ``seeds``.
 
     ``prepare(env, seeds)`` is called first unless ``prepared``. Returns the metric values of
-    every episode and the trajectory of episode ``plot_episode``.
+    every episode and the trajectory of episode ``plot_episode``. An episode that the env cut
+    short on a numerical error (extreme parameters) is kept, with a warning naming it.
     """
     if not prepared:
         t0 = time.perf_counter()
@@ -203,6 +205,9 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
             t0 = time.perf_counter()
             traj = run_episode(env, controller, seed=int(s))
             seconds.append(time.perf_counter() - t0)
+            if traj.traces.get("numerical_error", np.zeros(1)).any():
+                warnings.warn(f"{controller.name}: episode {j} (seed {s}) ended on a numerical error after "
+                              f"{traj['time'][-1]:g} s; its metrics cover only that part", stacklevel=2)
             for m in metrics:
                 values[m.key].append(float(m.compute(traj)))
             if j == plot_episode:
