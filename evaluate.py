@@ -14,7 +14,6 @@ fluidroll_env.controllers.make_controller.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 
@@ -45,15 +44,12 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def main(argv=None) -> int:
+    from fluidroll_env.atomic import check_output_folder
     from fluidroll_env.evaluation import evaluate, markdown_table, parse_env_kwargs
 
     args = parse_args(argv)
-    try:  # before the episodes, not after them
-        os.makedirs(args.out, exist_ok=True)
-    except OSError as exc:
-        print(f"evaluate.py: error: --out {args.out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
-        return 2
     try:
+        check_output_folder(args.out)  # before the episodes, not after them
         results = evaluate(
             args.env,
             args.controllers,

@@ -2,7 +2,9 @@
 
 Everything is first written to a temporary file in the destination's folder,
 flushed to disk, then renamed over the destination (``os.replace`` is atomic on
-POSIX and Windows within one file system).
+POSIX and Windows within one file system), and the folder is flushed so that the
+rename survives a crash of the machine too. A process killed mid-write leaves the
+previous file intact and, at worst, a hidden ``.<name>.*.tmp`` file beside it.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 
-__all__ = ["atomic_write", "atomic_save", "write_json", "write_text"]
+__all__ = ["atomic_write", "atomic_save", "write_json", "write_text", "check_output_folder"]
 
 
 def _temporary_beside(path: str, suffix: str) -> tuple[int, str]:
@@ -25,6 +27,20 @@ def _temporary_beside(path: str, suffix: str) -> tuple[int, str]:
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private (0600)
     return fd, tmp
+
+
+def _fsync_folder(folder: str) -> None:
+    """Flush a folder's entries (the rename) to disk; a no-op where folders cannot be opened (Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 @contextlib.contextmanager
@@ -41,6 +57,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        _fsync_folder(os.path.dirname(tmp))
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
@@ -61,6 +78,7 @@ def atomic_save(save: Callable[[str], None], path: str | os.PathLike, suffix: st
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        _fsync_folder(os.path.dirname(tmp))
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
@@ -78,3 +96,21 @@ def write_json(path: str | os.PathLike, data, **kwargs) -> None:
     with atomic_write(path, "w", encoding="utf-8") as f:
         json.dump(data, f, indent=2, **kwargs)
         f.write("\n")
+
+
+def check_output_folder(path: str | os.PathLike) -> None:
+    """Raise ``ValueError`` unless ``path`` is a folder that can be written, or can be created.
+
+    Creates nothing, so a tool can check its output folder before long work and still leave
+    no folder behind if it then fails.
+    """
+    path = os.path.abspath(os.fspath(path))
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{path} exists and is not a folder")
+    existing = path
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise ValueError(f"cannot create the folder {path}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"cannot write into {existing}: permission denied")

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from .atomic import atomic_save, write_json, write_text
+from .atomic import atomic_save, check_output_folder, write_json, write_text
 from .controllers import ConstantTorque, PaperExponential
 from .params import FluidRollParams
 from .rollout import Trajectory, run_episode
@@ -1077,10 +1077,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--scan-range needs 0 < LOW < HIGH (mN·m), got {low} {high}")
     if not (math.isfinite(args.tolerance) and args.tolerance > 0):
         parser.error(f"--tolerance must be finite and > 0 (mN·m), got {args.tolerance}")
-    try:  # before the study, not after it
-        os.makedirs(args.out, exist_ok=True)
-    except OSError as exc:
-        parser.error(f"--out {args.out}: cannot create the folder ({exc.strerror})")
+    try:
+        check_output_folder(args.out)  # before the study, not after it
+    except ValueError as exc:
+        parser.error(f"--out {args.out}: {exc}")
 
     start = time.perf_counter()
     try:
