@@ -15,3 +15,18 @@ FluidRoll-v0:
   gradient_steps: 4
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
+
+FluidRollSpeed-v0:
+  n_envs: 4
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  tau: 0.01
+  train_freq: 4
+  gradient_steps: 4
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
