@@ -139,7 +139,10 @@ class CheckpointSaver(BaseCallback):
 
     Off-policy algorithms also get ``rl_model_replay_buffer_<steps>_steps.pkl`` and runs with
     observation normalisation ``rl_model_vecnormalize_<steps>_steps.pkl``, so a killed run
-    can continue from its last checkpoint with ``-i``.
+    can continue from its last checkpoint with ``-i``. A checkpoint is written at the end of
+    the first rollout that reaches each multiple of ``save_every``: there the replay buffer
+    holds every step the step count has counted (within a rollout, SB3 counts a step before
+    it stores it).
     """
 
     def __init__(self, save_every: int, run_dir: str, params_dir: str | None = None):
@@ -152,10 +155,12 @@ class CheckpointSaver(BaseCallback):
         self._next = self.num_timesteps + self.save_every
 
     def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
         if self.num_timesteps >= self._next:
             self._next += self.save_every * max(1, (self.num_timesteps - self._next) // self.save_every + 1)
             self.save()
-        return True
 
     def save(self) -> None:
         from stable_baselines3.common.vec_env import VecNormalize
