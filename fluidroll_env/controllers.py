@@ -765,7 +765,8 @@ def detect_algorithm(path: str) -> str:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data"))
     except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
-        raise ValueError(f"{path} is not a Stable-Baselines3 model file ({type(exc).__name__}: {exc})") from None
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file, or not all of one (truncated or foreign?): "
+                         f"{type(exc).__name__}: {exc}") from None
     module = str((data.get("policy_class") or {}).get("__module__", ""))
     if "recurrent" in module:
         raise ValueError(f"{path} holds a recurrent policy ({module}), which needs its hidden state; not supported")
@@ -885,7 +886,8 @@ class SB3Agent(Controller):
             raise ValueError(f"agent {path!r} needs {package} ({exc})") from None
         model_path = self.source["model"]
         if not zipfile.is_zipfile(model_path):
-            raise ValueError(f"{model_path} is not a Stable-Baselines3 model (not a zip archive)")
+            raise ValueError(f"{model_path} is not a Stable-Baselines3 model (not a zip archive: truncated or "
+                             "foreign?)")
         # Schedules saved as closures may not unpickle elsewhere; prediction does not need them.
         custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
         try:

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .integrate import DEFAULT_SETTINGS
-from .simulator import FluidRollSimulator
+from .simulator import FluidRollSimulator, parse_reset_options
 from .tasks import Task
 
 __all__ = ["FluidRollEnv", "validate_actions"]
@@ -230,6 +230,7 @@ class FluidRollEnv(gym.Env):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        parse_reset_options(options)  # a bad option raises before the generator is reseeded
         super().reset(seed=seed)
         self.sim.reset_row(0, self.np_random, options)
         self._last_terms = dict.fromkeys(self._last_terms, 0.0)
