@@ -51,7 +51,7 @@ from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
-    "continue_command",
+    "continue_command", "check_model_file",
 ]
 
 EVAL_SEED_OFFSET = 10_000
@@ -191,7 +191,7 @@ def check_model_file(algo: str, path: str) -> None:
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{path} is not a Stable-Baselines3 model (not a zip archive; truncated or foreign?)")
     saved_by = detect_algorithm(path)  # a foreign archive raises, naming it
-    if saved_by != algo:
+    if saved_by != algo and saved_by in ALGOS:  # (a TD3 run without target noise reads as DDPG: TD3 loads it)
         raise ValueError(f"{path} was saved by {saved_by.upper()}, not {algo.upper()}; pass --algo {saved_by}")
 
 
