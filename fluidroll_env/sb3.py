@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from . import fluidroll_spec
 from .env import validate_actions
-from .simulator import parse_reset_options
+from .simulator import check_positive, parse_reset_options
 from .vector import RESET_OPTIONS, FluidRollVectorEnv
 
 __all__ = ["FluidRollVecEnv", "make_sb3_env", "ENV_KWARGS"]
@@ -125,11 +125,12 @@ class FluidRollVecEnv(VecEnv):
             info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         if dones.any():
             final = self._split(infos["final_info"], dones)
+            started = self._split(infos, dones)  # the new episodes' reset infos
             for i in np.flatnonzero(dones):
                 out[i].update(final[i])
                 out[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                 out[i]["terminal_observation"] = infos["final_obs"][i]
-                self.reset_infos[i] = {}
+                self.reset_infos[i] = started[i]
         return obs, rewards.astype(np.float32), dones, out
 
     @staticmethod
@@ -201,7 +202,7 @@ class FluidRollVecEnv(VecEnv):
             )
         if sorted(targets) != list(range(self.num_envs)):
             raise ValueError(f"{attr_name!r} is shared by all sub-envs; set it for all of them (indices=None)")
-        setattr(self.venv.sim, attr_name, float(value))
+        setattr(self.venv.sim, attr_name, check_positive(attr_name, value, allow_zero=attr_name != "max_torque"))
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
         targets = list(self._get_indices(indices))

@@ -86,7 +86,7 @@ def _step_rows(states, actions, params, passes, prev_theta, time, circulations, 
             circulations[i] += k
 
 
-def _check_positive(name: str, value, allow_zero: bool = False) -> float:
+def check_positive(name: str, value, allow_zero: bool = False) -> float:
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
     if ok:
         value = float(value)
@@ -150,10 +150,10 @@ class FluidRollSimulator:
         self.params = as_params(params)
         self.task = make_task(task)
         self.randomize = randomization_ranges(randomize, self.params)
-        self.dt = _check_positive("dt", dt)
-        self.max_torque = _check_positive("max_torque", max_torque)
-        self.ctrl_cost_weight = _check_positive("ctrl_cost_weight", ctrl_cost_weight, allow_zero=True)
-        self.reset_noise_scale = _check_positive("reset_noise_scale", reset_noise_scale, allow_zero=True)
+        self.dt = check_positive("dt", dt)
+        self.max_torque = check_positive("max_torque", max_torque)
+        self.ctrl_cost_weight = check_positive("ctrl_cost_weight", ctrl_cost_weight, allow_zero=True)
+        self.reset_noise_scale = check_positive("reset_noise_scale", reset_noise_scale, allow_zero=True)
         if not isinstance(integrator, IntegratorSettings):
             raise ValueError(f"integrator must be an IntegratorSettings, got {integrator!r}")
         self.integrator = integrator
