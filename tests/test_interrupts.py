@@ -25,8 +25,9 @@ EVALUATE = str(ROOT / "evaluate.py")
 PRETRAINED = ROOT / "agents" / "pretrained"
 ENV_ID = "FluidRoll-v0"
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
-# A tiny but real PPO (rollouts of 64 steps x 4 envs) and SAC (training from step 100, every step).
-PPO_FAST = ["--n-envs", "4", "--hyperparams", "n_steps:64", "batch_size:64", "n_epochs:1"]
+# A tiny but real PPO (rollouts of 64 steps x 4 envs, observation normalisation) and SAC (training from
+# step 100, every step).
+PPO_FAST = ["--n-envs", "4", "--hyperparams", "n_steps:64", "batch_size:64", "n_epochs:1", "normalize:True"]
 SAC_FAST = ["--algo", "sac", "--n-envs", "4", "--hyperparams", "learning_starts:100", "buffer_size:100000",
             "batch_size:64", "train_freq:1", "gradient_steps:1"]
 
@@ -244,9 +245,18 @@ def summary(run_dir: Path) -> dict:
     return json.loads((run_dir / ENV_ID / "summary.json").read_text())
 
 
+def normalisation_count(path: Path) -> float:
+    """How many observations the saved VecNormalize statistics have seen."""
+    import pickle
+
+    with open(path, "rb") as f:
+        return float(pickle.load(f).obs_rms.count)
+
+
 def test_sigint_saves_ppo_and_the_printed_command_continues_it(tmp_path):
-    """SIGINT mid-training saves the model and prints a runnable 'Continue with:' command that names the
-    non-default log folder (here with a space); it continues the run with the step count carried over."""
+    """SIGINT mid-training saves the model and its normalisation statistics and prints a runnable
+    'Continue with:' command that names the non-default log folder (here with a space); it continues the
+    run with the step count and the statistics carried over."""
     logs = "runs here"
     proc = start_training(["-f", logs, "-n", "1000000", "--save-freq", "256", *PPO_FAST], tmp_path)
     run_dir = tmp_path / logs / "ppo" / f"{ENV_ID}_1"
@@ -261,6 +271,10 @@ def test_sigint_saves_ppo_and_the_printed_command_continues_it(tmp_path):
 
     model_path = run_dir / f"{ENV_ID}.zip"
     assert PPO.load(model_path, device="cpu").num_timesteps == steps
+    seen = normalisation_count(run_dir / ENV_ID / "vecnormalize.pkl")
+    # Every counted step's observations and the first reset's (and those of the step the signal cut short).
+    assert steps + 4 <= round(seen) <= steps + 8
+    assert (run_dir / f"rl_model_vecnormalize_{checkpoints(run_dir)[0]}_steps.pkl").is_file()
 
     line = next(ln for ln in stdout.splitlines() if ln.startswith("Continue with: "))
     command = shlex.split(line[len("Continue with: "):])
@@ -272,8 +286,10 @@ def test_sigint_saves_ppo_and_the_printed_command_continues_it(tmp_path):
     proc = run([sys.executable, *command[1:], "-n", "512", "--benchmark-episodes", "0"], cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"from step {steps:,}" in proc.stdout
-    continued = summary(tmp_path / logs / "ppo" / f"{ENV_ID}_2")
+    new_run = tmp_path / logs / "ppo" / f"{ENV_ID}_2"
+    continued = summary(new_run)
     assert continued["start_timesteps"] == steps and continued["num_timesteps"] == steps + 512
+    assert normalisation_count(new_run / ENV_ID / "vecnormalize.pkl") == pytest.approx(seen + 4 + 512, abs=0.01)
 
 
 def replay_buffer_size(model_path: Path, buffer_path: Path) -> tuple[int, int]:
