@@ -309,7 +309,8 @@ def test_sigterm_saves_sac_with_its_replay_buffer_and_continues(tmp_path):
     stop(proc, signal.SIGTERM, run_dir)
     assert proc.returncode == 130, (tmp_path / "stderr.txt").read_text()
     steps, stored = replay_buffer_size(run_dir / f"{ENV_ID}.zip", run_dir / "replay_buffer.pkl")
-    assert steps == summary(run_dir)["num_timesteps"] and stored == steps > 0
+    # SB3 counts a step before it stores it: a signal in between leaves that one step out.
+    assert steps == summary(run_dir)["num_timesteps"] > 0 and stored in (steps, steps - 4)
     stdout = (tmp_path / "stdout.txt").read_text()
     assert "-f logs" not in stdout and "Continue with: python" in stdout  # the default log folder is not repeated
 
@@ -318,7 +319,7 @@ def test_sigterm_saves_sac_with_its_replay_buffer_and_continues(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"Continuing {run_dir / ENV_ID}.zip from step {steps:,}" in proc.stdout
     new_run = tmp_path / "logs" / "sac" / f"{ENV_ID}_2"
-    assert replay_buffer_size(new_run / f"{ENV_ID}.zip", new_run / "replay_buffer.pkl") == (steps + 200, steps + 200)
+    assert replay_buffer_size(new_run / f"{ENV_ID}.zip", new_run / "replay_buffer.pkl") == (steps + 200, stored + 200)
 
 
 def test_sigkill_continues_from_the_last_checkpoint_with_its_replay_buffer(tmp_path):
