@@ -37,7 +37,10 @@ def main(argv=None) -> int:
     with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
         command = f.read().strip()
     summary_path = os.path.join(params_dir, "summary.json")
-    summary = json.load(open(summary_path, encoding="utf-8")) if os.path.isfile(summary_path) else {}
+    summary = {}
+    if os.path.isfile(summary_path):
+        with open(summary_path, encoding="utf-8") as f:
+            summary = json.load(f)
 
     atomic_save(lambda tmp: shutil.copyfile(source["model"], tmp), args.name + ".zip")
     baselines = args.baselines

@@ -10,10 +10,14 @@ that an id is a FluidRoll one (the tools' command lines use it), `fluidroll_ids`
 import gymnasium as gym
 from gymnasium.envs.registration import register, registry
 
-from .env import FluidRollEnv
-from .integrate import IntegratorSettings
-from .params import FluidRollParams
-from .vector import FluidRollVectorEnv
+from . import _kernel_cache
+
+_kernel_cache.refresh()  # before any kernel loads from numba's cache
+
+from .env import FluidRollEnv  # noqa: E402
+from .integrate import IntegratorSettings  # noqa: E402
+from .params import FluidRollParams  # noqa: E402
+from .vector import FluidRollVectorEnv  # noqa: E402
 
 __all__ = [
     "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "IntegratorSettings", "fluidroll_spec", "fluidroll_ids",
