@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .progress import progress_bar
+
 __all__ = [
     "Controller", "ZeroTorque", "ConstantTorque", "PaperExponential", "BestConstantTorque", "PDController",
     "TrajectoryOptimizer", "SB3Agent", "ConstantScan", "SimState", "make_controller", "CONTROLLER_KINDS",
@@ -674,8 +676,8 @@ class TrajectoryOptimizer(Controller):
         n_elite = max(2, int(round(pop * self.elite_fraction)))
         sim = batch_simulator(env, n_ep * pop)
         rows = starts.take(np.repeat(np.arange(n_ep), pop))
-        bar = _progress(len(self.knots) * self.iterations, self.progress,
-                        f"optimal: planning {n_ep} episode{'s' if n_ep > 1 else ''}")
+        bar = progress_bar(len(self.knots) * self.iterations,
+                           f"optimal: planning {n_ep} episode{'s' if n_ep > 1 else ''}", self.progress, leave=False)
         try:
             for knots, sigma in zip(self.knots, self.sigmas):
                 m = _interpolation_matrix(knots, horizon)
@@ -719,27 +721,6 @@ class TrajectoryOptimizer(Controller):
             out["warm_start_returns"] = [h["warm_start_return"] for h in self.history]
             out["planning_seconds"] = [h["seconds"] for h in self.history]
         return out
-
-
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def set_postfix_str(self, text: str) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress(total: int, enabled: bool, desc: str):
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # the bar is a convenience
-        return _NoBar()
-    return tqdm(total=total, desc=desc, leave=False, dynamic_ncols=True)
 
 
 # -- Stable-Baselines3 agents ---------------------------------------------------------------------

@@ -75,6 +75,7 @@ from .controllers import (
     make_controller,
     resolve_agent,
 )
+from .progress import progress_bar
 from .rollout import Trajectory, run_episode
 
 __all__ = [
@@ -173,16 +174,6 @@ class ControllerRun:
     episode_seconds: list[float]
 
 
-def _progress(total: int, desc: str, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, unit="episode", dynamic_ncols=True, leave=True)
-
-
 def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metrics: Sequence[Metric], *,
                         spec: str | None = None, plot_episode: int = 0, progress: bool = False,
                         prepared: bool = False, prepare_seconds: float = 0.0) -> ControllerRun:
@@ -199,7 +190,7 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
     values = {m.key: [] for m in metrics}
     seconds = []
     kept = None
-    bar = _progress(len(seeds), controller.name, progress)
+    bar = progress_bar(len(seeds), controller.name, progress, unit="episode", leave=True)
     try:
         for j, s in enumerate(seeds):
             t0 = time.perf_counter()
@@ -212,12 +203,10 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
                 values[m.key].append(float(m.compute(traj)))
             if j == plot_episode:
                 kept = traj
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"return {values['return'][-1]:.4f}")
+            bar.update(1)
+            bar.set_postfix_str(f"return {values['return'][-1]:.4f}")
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     return ControllerRun(spec or controller.name, controller, values, kept, prepare_seconds, seconds)
 
 

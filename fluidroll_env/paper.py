@@ -39,6 +39,7 @@ import numpy as np
 from .atomic import atomic_save, check_output_folder, write_json, write_text
 from .controllers import ConstantTorque, PaperExponential
 from .params import FluidRollParams
+from .progress import progress_bar
 from .rollout import Trajectory, run_episode
 from .simulator import MAX_START_RATE, as_params
 
@@ -401,27 +402,6 @@ def _rate_label(rate: float) -> str:
     return f"{rate:.3g}".replace("-", "−")
 
 
-class _NoBar:
-    """Stands in for a tqdm bar when no progress is shown (so tqdm is needed only for the bar)."""
-
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def set_postfix_str(self, text: str) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="paper study", unit="run", leave=False)
-
-
 def simulate_study(params=None, *, torques: Sequence[float] = PAPER_TORQUES_MNM,
                    initial_rates: Sequence[float] = PAPER_INITIAL_RATES, scan_points: int = DEFAULT_SCAN_POINTS,
                    scan_range: tuple[float, float] = DEFAULT_SCAN_RANGE, tolerance: float = DEFAULT_TOLERANCE,
@@ -446,7 +426,7 @@ def simulate_study(params=None, *, torques: Sequence[float] = PAPER_TORQUES_MNM,
     bisection_guess = int(math.ceil(math.log2(max((hi - lo) / tolerance, 2.0)))) + 2
     need_pole = not any(abs(t - PAPER_POLE_TORQUE_MNM) < 1e-12 for t in torques)
     total = len(torques) + len(initial_rates) + len(scan_torques) + bisection_guess + int(need_pole)
-    bar = _progress_bar(total, progress)
+    bar = progress_bar(total, "paper study", progress, unit="run", leave=False)
     try:
         case1 = []
         for t in torques:
