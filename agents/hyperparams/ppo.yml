@@ -51,18 +51,19 @@ FluidRollGoal-v0:
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
-# Hold a target speed that changes once: the same stable settings as the goal task.
+# Hold a target speed that changes once: the stable settings of the goal task, with a shorter
+# horizon (the reward is immediate), less exploration noise and twice the envs.
 FluidRollSpeed-v0:
-  n_envs: 16
-  n_timesteps: !!float 3e6
+  n_envs: 32
+  n_timesteps: !!float 6e6
   policy: 'MlpPolicy'
   n_steps: 512
   batch_size: 1024
   n_epochs: 10
   learning_rate: lin_3e-4
   target_kl: 0.03
-  gamma: 0.99
+  gamma: 0.98
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
