@@ -109,16 +109,16 @@ def _sector(phi):
 
 
 @njit(**_JIT)
-def _rk4_segment(y, v0, dv, torque, stroke, duration, h_max, p):
-    """Integrate the body state ``y`` (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
+def _rk4_segment(th, thd, ga, gad, v0, dv, torque, stroke, duration, h_max, p):
+    """Integrate the body state (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
 
     The rod velocity is v0 + dv·t over the segment, so the pressure at the core is a
     function of time alone: it is evaluated once per stage time (start, middle, end of each
-    substep) and shared. Returns the number of top passes.
+    substep) and shared. Returns the new (θ, θ̇, γ, γ̇) and the number of top passes. It works
+    on scalars only: no memory is allocated, so threads stepping robots never contend.
     """
     n = max(1, int(math.ceil(duration / h_max - 1e-9)))
     h = duration / n
-    th, thd, ga, gad = y[0], y[1], y[2], y[3]
     sector = _sector(th + ga)
     passes = 0
     pa, fa = pressure_at_core(torque, v0, stroke, p)
@@ -150,8 +150,7 @@ def _rk4_segment(y, v0, dv, torque, stroke, duration, h_max, p):
         new_sector = _sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
-    y[0], y[1], y[2], y[3] = th, thd, ga, gad
-    return passes
+    return th, thd, ga, gad, passes
 
 
 # Dormand–Prince 5(4) coefficients.
@@ -283,11 +282,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
     accel = p[P_ROD_GAIN] * abs(torque)
     stroke_length = p[P_STROKE_LENGTH]
-    y = np.empty(4)
-    y[0] = state[THETA]
-    y[1] = state[THETA_DOT]
-    y[2] = state[GAMMA]
-    y[3] = state[GAMMA_DOT]
+    th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
     d = state[ROD_POSITION]
     v = state[ROD_VELOCITY]
     s = state[STROKE]
@@ -301,9 +296,12 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         seg = t_rev if reverses else remaining
         if seg > 0.0:
             if method == _DOPRI5:
+                y = np.array((th, thd, ga, gad))
                 passes += _dopri5_segment(y, v, s * accel, torque, s, seg, rtol, atol, p)
+                th, thd, ga, gad = y[0], y[1], y[2], y[3]
             else:
-                passes += _rk4_segment(y, v, s * accel, torque, s, seg, h_max, p)
+                th, thd, ga, gad, k = _rk4_segment(th, thd, ga, gad, v, s * accel, torque, s, seg, h_max, p)
+                passes += k
         if reverses:
             d = stroke_length if s > 0.0 else 0.0  # the cylinder stops to switch cycles
             v = 0.0
@@ -312,15 +310,15 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
             d = min(max(d + v * seg + 0.5 * s * accel * seg * seg, 0.0), stroke_length)
             v = v + s * accel * seg
         remaining -= seg
-        if not math.isfinite(y[1]):
+        if not math.isfinite(thd):
             break
-    finite = math.isfinite(y[0]) and math.isfinite(y[2])
-    if not (finite and abs(y[1]) < BLOW_UP_RATE and abs(y[3]) < BLOW_UP_RATE) or remaining > 0.0:
+    finite = math.isfinite(th) and math.isfinite(ga)
+    if not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0:
         return -1
-    state[THETA] = y[0]
-    state[THETA_DOT] = y[1]
-    state[GAMMA] = y[2]
-    state[GAMMA_DOT] = y[3]
+    state[THETA] = th
+    state[THETA_DOT] = thd
+    state[GAMMA] = ga
+    state[GAMMA_DOT] = gad
     state[ROD_POSITION] = d
     state[ROD_VELOCITY] = v
     state[STROKE] = s
