@@ -44,24 +44,34 @@ def _fsync_folder(folder: str) -> None:
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator:
-    """Open a temporary file beside ``path`` for writing; on success it replaces ``path``.
+def _replacing(path: str | os.PathLike, suffix: str) -> Iterator[tuple[int, str]]:
+    """Yield an open descriptor and the name of a temporary file beside ``path``.
 
-    If the block raises, the temporary file is removed and ``path`` is left untouched.
+    When the block ends normally the temporary file replaces ``path``; when it raises, the
+    temporary file is removed and ``path`` is left untouched.
     """
     path = os.fspath(path)
-    fd, tmp = _temporary_beside(path, ".tmp")
+    fd, tmp = _temporary_beside(path, ".tmp" + suffix)
     try:
-        with os.fdopen(fd, mode, **kwargs) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
+        yield fd, tmp
         os.replace(tmp, path)
         _fsync_folder(os.path.dirname(tmp))
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator:
+    """Open a temporary file beside ``path`` for writing; on success it replaces ``path``.
+
+    If the block raises, the temporary file is removed and ``path`` is left untouched.
+    """
+    with _replacing(path, "") as (fd, _), os.fdopen(fd, mode, **kwargs) as f:
+        yield f
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def atomic_save(save: Callable[[str], None], path: str | os.PathLike, suffix: str = "") -> None:
@@ -70,19 +80,11 @@ def atomic_save(save: Callable[[str], None], path: str | os.PathLike, suffix: st
     ``suffix`` is appended to the temporary name when the library insists on an extension
     (Stable-Baselines3 adds ``.zip`` to names without one).
     """
-    path = os.fspath(path)
-    fd, tmp = _temporary_beside(path, ".tmp" + suffix)
-    os.close(fd)
-    try:
+    with _replacing(path, suffix) as (fd, tmp):
+        os.close(fd)
         save(tmp)
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
-        os.replace(tmp, path)
-        _fsync_folder(os.path.dirname(tmp))
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
