@@ -375,11 +375,10 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     import optuna
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import VecNormalize
 
     from .callbacks import PeriodicEvaluation
     from .sb3 import make_sb3_env
-    from .training import EVAL_SEED_OFFSET, _algos
+    from .training import EVAL_SEED_OFFSET, _algos, normalized
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -418,10 +417,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
         env_kwargs = prepared["env_kwargs"]
         venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=config.seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
-        if prepared["normalize"]:
-            norm_kwargs = prepared["normalize"] if isinstance(prepared["normalize"], dict) else {}
-            venv = VecNormalize(venv, **norm_kwargs)
-            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **norm_kwargs)
+        venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         model = _algos()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device, verbose=0,
                                       **prepared["algo_kwargs"])
         evaluation = TrialEvaluation(

@@ -313,6 +313,20 @@ def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict):
     return venv, eval_env
 
 
+def normalized(venv, eval_env, normalize):
+    """Wrap the training and evaluation envs in ``VecNormalize`` when ``normalize`` (the file's key) asks.
+
+    ``normalize`` is False, True or a dict of ``VecNormalize`` keyword arguments; the
+    evaluation env keeps its statistics fixed and reports raw rewards.
+    """
+    if not normalize:
+        return venv, eval_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    kwargs = normalize if isinstance(normalize, dict) else {}
+    return VecNormalize(venv, **kwargs), VecNormalize(eval_env, training=False, norm_reward=False, **kwargs)
+
+
 def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = None) -> dict:
     """Train an agent as ``config`` says; returns a summary (paths, step count, interrupted?).
 
@@ -365,10 +379,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
 
         venv = VecMonitor(venv, filename=os.path.join(run_dir, "monitor.csv"),
                           info_keywords=("x", "circulations"))
-        if prepared["normalize"]:
-            norm_kwargs = prepared["normalize"] if isinstance(prepared["normalize"], dict) else {}
-            venv = VecNormalize(venv, **norm_kwargs)
-            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **norm_kwargs)
+        venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
 
         cls = _algos()[config.algo]
         tensorboard = config.tensorboard_log or None
