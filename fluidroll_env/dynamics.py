@@ -180,7 +180,8 @@ def _as_batch(state: np.ndarray, torque, params) -> tuple[np.ndarray, np.ndarray
 def params_matrix(params, n: int) -> np.ndarray:
     """A (n, K) matrix of kernel parameters from one `FluidRollParams` or a sequence of n of them."""
     if isinstance(params, FluidRollParams):
-        return np.broadcast_to(kernel_parameters(params), (n, kernel_parameters(params).shape[0]))
+        row = kernel_parameters(params)
+        return np.broadcast_to(row, (n, row.shape[0]))
     rows = [kernel_parameters(p) for p in params]
     if len(rows) != n:
         raise ValueError(f"got {len(rows)} parameter sets for a batch of {n} states")

@@ -25,6 +25,7 @@ from .dynamics import (
     STROKE,
     THETA,
     THETA_DOT,
+    params_matrix,
     rest_state,
 )
 from .integrate import DEFAULT_SETTINGS, IntegratorSettings, advance_one, run_rows
@@ -32,7 +33,7 @@ from .params import P_BODY_RADIUS, P_STROKE_LENGTH, FluidRollParams, kernel_para
 from .tasks import Task, make_task
 
 __all__ = [
-    "FluidRollSimulator", "OBSERVATION_NAMES", "OBSERVATION_SCALES",
+    "FluidRollSimulator", "OBSERVATION_NAMES",
     "STATE_OPTION_KEYS", "MAX_START_RATE", "parse_reset_options",
 ]
 
@@ -43,10 +44,6 @@ OBSERVATION_NAMES = (
 THETA_DOT_SCALE = 10.0  # rad/s per unit of observation
 GAMMA_DOT_SCALE = 10.0  # rad/s per unit of observation
 ROD_VELOCITY_SCALE = 0.25  # m/s per unit of observation
-OBSERVATION_SCALES = {
-    "theta_dot": THETA_DOT_SCALE, "gamma_dot": GAMMA_DOT_SCALE, "rod_position": "stroke_length",
-    "rod_velocity": ROD_VELOCITY_SCALE,
-}
 BASE_LOW = np.array([-1.0, -1.0, -10.0, -10.0, 0.0, -10.0, -1.0], dtype=np.float32)
 BASE_HIGH = np.array([1.0, 1.0, 10.0, 10.0, 1.0, 10.0, 1.0], dtype=np.float32)
 
@@ -160,7 +157,7 @@ class FluidRollSimulator:
 
         n = self.num_robots
         self.row_params = [self.params] * n  # per robot: randomisation replaces entries
-        self.param_matrix = np.ascontiguousarray(np.tile(kernel_parameters(self.params), (n, 1)))
+        self.param_matrix = np.array(params_matrix(self.params, n))  # a writable copy: randomisation edits rows
         self.states = rest_state(n)
         self.time = np.zeros(n)
         self.motor_torque = np.zeros(n)
