@@ -184,8 +184,9 @@ class FluidRollVectorEnv(VectorEnv):
         else:  # same-step autoreset
             done = terminated | truncated
             observations = self.sim.observations()
-            infos = self._vector_info(self.sim.infos(), terms, failed)
-            if done.any():
+            if not done.any():
+                infos = self._vector_info(self.sim.infos(), terms, failed)
+            else:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = observations[i]
