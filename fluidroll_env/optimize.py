@@ -770,20 +770,28 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     errors: list = []
     threads = [threading.Thread(target=_worker, args=(setup, storage, lock, i, errors), daemon=True,
                                 name=f"sweep-worker-{i}") for i in range(config.n_jobs)]
-    interrupted = False
-    with _stop_signals():
-        try:
+    # A signal only sets flags: an exception raised into Thread.join can leave a thread that still runs
+    # marked as ended (CPython 3.11), and the interpreter would then exit under a trial's feet.
+    interrupted = threading.Event()
+
+    def stop(signum, frame):
+        interrupted.set()
+        setup.stop.set()
+
+    with _stop_signals(stop):
+        for t in threads:
+            t.start()
+        told = False
+        while True:
+            alive = any(t.is_alive() for t in threads)
+            if interrupted.is_set() and not told:
+                told = True
+                log("Stopping: the running trials are marked failed and queued again ...", flush=True)
+            if not alive:
+                break
             for t in threads:
-                t.start()
-            while any(t.is_alive() for t in threads):
-                for t in threads:
-                    t.join(0.2)
-        except KeyboardInterrupt:
-            interrupted = True
-            setup.stop.set()
-            log("Stopping: the running trials are marked failed and queued again ...", flush=True)
-            for t in threads:
-                t.join()
+                t.join(0.2)
+    interrupted = interrupted.is_set()
     lock.close()
     unexpected = [e for e in errors if not isinstance(e, KeyboardInterrupt)]
     trials = study.get_trials(deepcopy=False)
