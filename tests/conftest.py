@@ -77,6 +77,33 @@ def rollout():
     return run_actions
 
 
+def deterministic_returns(model, seeds, episodes_per_seed: int = 1, env_id: str = "FluidRoll-v0",
+                          **env_kwargs) -> list[float]:
+    """Returns of ``model``'s deterministic policy on ``gym.make(env_id)``, reset with each seed, then
+    playing ``episodes_per_seed`` episodes in a row (each next one from the env's own generator)."""
+    out = []
+    for seed in seeds:
+        env = gym.make(env_id, **env_kwargs)
+        obs, _ = env.reset(seed=seed)
+        for _ in range(episodes_per_seed):
+            total, done = 0.0, False
+            while not done:
+                action, _ = model.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total += reward
+                done = terminated or truncated
+            out.append(total)
+            obs, _ = env.reset()
+        env.close()
+    return out
+
+
+@pytest.fixture
+def policy_returns():
+    """`deterministic_returns`: what a trained model's deterministic policy scores on single envs."""
+    return deterministic_returns
+
+
 @pytest.fixture
 def constant_run(make_env, rollout):
     """Run the default model (or ``params``) for 200 steps at a constant torque (N·m) from the rest state."""

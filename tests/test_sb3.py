@@ -54,7 +54,7 @@ def monitor_warnings(caught) -> list[str]:
     return [str(w.message) for w in caught if "Monitor" in str(w.message) or "same type" in str(w.message)]
 
 
-def test_ppo_trains_and_evaluate_policy_reports_the_single_env_returns():
+def test_ppo_trains_and_evaluate_policy_reports_the_single_env_returns(policy_returns):
     """PPO learns 3072 steps on make_sb3_env; evaluate_policy needs no Monitor and gives gym.make's returns."""
     venv = make_sb3_env("FluidRoll-v0", num_envs=4, seed=0)
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=2, seed=0, device="cpu",
@@ -71,19 +71,7 @@ def test_ppo_trains_and_evaluate_policy_reports_the_single_env_returns():
     assert monitor_warnings(caught) == []
     assert lengths == [200] * 4
     # Sub-env i plays its first episode from seed 50 + i, then the next one from its generator.
-    expected = []
-    for i in range(2):
-        env = gym.make("FluidRoll-v0")
-        obs, _ = env.reset(seed=50 + i)
-        for _ in range(2):
-            total, done = 0.0, False
-            while not done:
-                action, _ = model.predict(obs, deterministic=True)
-                obs, reward, terminated, truncated, _ = env.step(action)
-                total += reward
-                done = terminated or truncated
-            expected.append(total)
-            obs, _ = env.reset()
+    expected = policy_returns(model, [50, 51], episodes_per_seed=2)
     assert sorted(returns) == pytest.approx(sorted(expected), abs=1e-4)
     venv.close()
     eval_env.close()

@@ -58,25 +58,6 @@ def acts_on_raw_observations(model) -> None:
     env.close()
 
 
-def deterministic_returns(model, seeds, episodes_per_seed: int = 1, **env_kwargs) -> list[float]:
-    """Returns of the model's deterministic policy on gym.make, reset with each seed (then going on)."""
-    out = []
-    for seed in seeds:
-        env = gym.make(ENV_ID, **env_kwargs)
-        obs, _ = env.reset(seed=seed)
-        for _ in range(episodes_per_seed):
-            total, done = 0.0, False
-            while not done:
-                action, _ = model.predict(obs, deterministic=True)
-                obs, reward, terminated, truncated, _ = env.step(action)
-                total += reward
-                done = terminated or truncated
-            out.append(total)
-            obs, _ = env.reset()
-        env.close()
-    return out
-
-
 PPO_ARGS = ["--algo", "ppo", "-n", "2048", "--n-envs", "4", "--eval-freq", "1024", "--eval-episodes", "2",
             "--save-freq", "1024", "--benchmark-episodes", "2"]
 
@@ -149,7 +130,7 @@ def test_ppo_run_writes_the_zoo_layout(ppo_run):
     assert (evaluations["ep_lengths"] == 200).all()
 
 
-def test_ppo_models_load_and_act_on_raw_observations(ppo_run):
+def test_ppo_models_load_and_act_on_raw_observations(ppo_run, policy_returns):
     """The final, best and checkpoint models load with PPO.load, carry their step counts and act on gym.make."""
     run_dir = ppo_run["run"]
     steps = {f"{ENV_ID}.zip": 2048, "rl_model_1024_steps.zip": 1024, "rl_model_2048_steps.zip": 2048,
@@ -163,7 +144,7 @@ def test_ppo_models_load_and_act_on_raw_observations(ppo_run):
     # The best model is the one whose evaluation (seeds seed + EVAL_SEED_OFFSET + j) scored best.
     evaluations = np.load(run_dir / "evaluations.npz")
     best = PPO.load(run_dir / "best_model.zip", device="cpu")
-    returns = deterministic_returns(best, [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1])
+    returns = policy_returns(best, [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1])
     best_row = evaluations["results"][int(np.argmax(evaluations["results"].mean(axis=1)))]
     assert sorted(returns) == pytest.approx(sorted(best_row), abs=1e-4)
 
@@ -240,7 +221,7 @@ def test_sac_continues_with_its_replay_buffer(sac_run, tmp_path):
     acts_on_raw_observations(model)
 
 
-def test_hyperparams_and_env_kwargs_overrides_are_applied(tmp_path):
+def test_hyperparams_and_env_kwargs_overrides_are_applied(tmp_path, policy_returns):
     """--hyperparams reach config.yml and the model; --env-kwargs reach args.yml and both the training and eval envs."""
     train(["--algo", "ppo", "-n", "512", "--n-envs", "2", "--eval-freq", "512", "--eval-episodes", "2",
            "--benchmark-episodes", "0", "-f", str(tmp_path),
@@ -267,9 +248,9 @@ def test_hyperparams_and_env_kwargs_overrides_are_applied(tmp_path):
     evaluations = np.load(run_dir / "evaluations.npz")
     best = PPO.load(run_dir / "best_model.zip", device="cpu")
     seeds = [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1]
-    returns = deterministic_returns(best, seeds, max_torque=3e-4, ctrl_cost_weight=1000)
+    returns = policy_returns(best, seeds, max_torque=3e-4, ctrl_cost_weight=1000)
     assert sorted(evaluations["results"][0]) == pytest.approx(sorted(returns), rel=1e-5)
-    default = deterministic_returns(best, seeds, ctrl_cost_weight=1000)
+    default = policy_returns(best, seeds, ctrl_cost_weight=1000)
     assert sorted(default) != pytest.approx(sorted(returns), rel=1e-3)
 
 
@@ -302,7 +283,7 @@ enjoy()
 """
 
 
-def test_rl_zoo3_reads_and_plays_our_run_folder(ppo_run):
+def test_rl_zoo3_reads_and_plays_our_run_folder(ppo_run, policy_returns):
     """rl_zoo3's get_saved_hyperparams reads our run folder and rl_zoo3.enjoy plays its model headless."""
     proc = run([sys.executable, "-c", ZOO_PLAYER, str(ppo_run["run"] / ENV_ID),
                 "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "fluidroll_env", "-f", str(ppo_run["logs"]),
@@ -319,4 +300,4 @@ def test_rl_zoo3_reads_and_plays_our_run_folder(ppo_run):
     rewards = [float(m) for m in re.findall(r"Episode Reward: (-?[\d.]+)", proc.stdout)]
     assert lengths == [200, 200]
     model = PPO.load(ppo_run["run"] / f"{ENV_ID}.zip", device="cpu")
-    assert rewards == pytest.approx(deterministic_returns(model, [0], episodes_per_seed=2), abs=0.006)
+    assert rewards == pytest.approx(policy_returns(model, [0], episodes_per_seed=2), abs=0.006)
