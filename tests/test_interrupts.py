@@ -301,6 +301,14 @@ def replay_buffer_size(model_path: Path, buffer_path: Path) -> tuple[int, int]:
     return model.num_timesteps, model.replay_buffer.size() * model.replay_buffer.n_envs
 
 
+def continue_sac(run_dir: Path, cwd: Path) -> subprocess.CompletedProcess:
+    """``train.py -i <run_dir> -n 200`` with the fast SAC settings; asserts that it succeeds."""
+    proc = run([sys.executable, TRAIN, "--no-progress", "--eval-freq", "0", "--benchmark-episodes", "0", "-f", "logs",
+                "-i", str(run_dir), "-n", "200", *SAC_FAST], cwd=cwd)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
 def test_sigterm_saves_sac_with_its_replay_buffer_and_continues(tmp_path):
     """SIGTERM mid-training saves the SAC model and its replay buffer; -i <run folder> continues with both:
     the new buffer holds the old transitions and the new ones."""
@@ -314,9 +322,7 @@ def test_sigterm_saves_sac_with_its_replay_buffer_and_continues(tmp_path):
     stdout = (tmp_path / "stdout.txt").read_text()
     assert "-f logs" not in stdout and "Continue with: python" in stdout  # the default log folder is not repeated
 
-    proc = run([sys.executable, TRAIN, "--no-progress", "--eval-freq", "0", "--benchmark-episodes", "0", "-f", "logs",
-                "-i", str(run_dir), "-n", "200", *SAC_FAST], cwd=tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    proc = continue_sac(run_dir, tmp_path)
     assert f"Continuing {run_dir / ENV_ID}.zip from step {steps:,}" in proc.stdout
     new_run = tmp_path / "logs" / "sac" / f"{ENV_ID}_2"
     assert replay_buffer_size(new_run / f"{ENV_ID}.zip", new_run / "replay_buffer.pkl") == (steps + 200, stored + 200)
@@ -335,9 +341,7 @@ def test_sigkill_continues_from_the_last_checkpoint_with_its_replay_buffer(tmp_p
     buffer = run_dir / f"rl_model_replay_buffer_{last}_steps.pkl"
     assert replay_buffer_size(checkpoint, buffer) == (last, last)
 
-    proc = run([sys.executable, TRAIN, "--no-progress", "--eval-freq", "0", "--benchmark-episodes", "0", "-f", "logs",
-                "-i", str(run_dir), "-n", "200", *SAC_FAST], cwd=tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    proc = continue_sac(run_dir, tmp_path)
     assert f"Continuing {checkpoint} from step {last:,}" in proc.stdout
     new_run = tmp_path / "logs" / "sac" / f"{ENV_ID}_2"
     assert replay_buffer_size(new_run / f"{ENV_ID}.zip", new_run / "replay_buffer.pkl") == (last + 200, last + 200)
