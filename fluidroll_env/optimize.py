@@ -772,10 +772,10 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
                                 name=f"sweep-worker-{i}") for i in range(config.n_jobs)]
     # A signal only sets flags: an exception raised into Thread.join can leave a thread that still runs
     # marked as ended (CPython 3.11), and the interpreter would then exit under a trial's feet.
-    interrupted = threading.Event()
+    signalled = threading.Event()  # setup.stop is also set by a worker that fails
 
     def stop(signum, frame):
-        interrupted.set()
+        signalled.set()
         setup.stop.set()
 
     with _stop_signals(stop):
@@ -784,14 +784,14 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         told = False
         while True:
             alive = any(t.is_alive() for t in threads)
-            if interrupted.is_set() and not told:
+            if signalled.is_set() and not told:
                 told = True
                 log("Stopping: the running trials are marked failed and queued again ...", flush=True)
             if not alive:
                 break
             for t in threads:
                 t.join(0.2)
-    interrupted = interrupted.is_set()
+    interrupted = signalled.is_set()
     lock.close()
     unexpected = [e for e in errors if not isinstance(e, KeyboardInterrupt)]
     trials = study.get_trials(deepcopy=False)
