@@ -7,8 +7,8 @@
 Episode j starts from env.reset(seed=seed + j). Prints a Markdown table (mean ± std return,
 distance, ratios to const:best and optimal, passes over the top, mean |T_m|) and writes
 results.json, results.csv, episodes.csv, table.md and the figures into --out. The work is
-done by fluidroll_env.evaluation; the controller specs are those of
-fluidroll_env.controllers.make_controller.
+done by fluidroll_env.studies.evaluation; the controller specs are those of
+fluidroll_env.control.make_controller.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    from fluidroll_env.controllers import CONTROLLER_KINDS
+    from fluidroll_env.control import CONTROLLER_KINDS
 
     p = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
@@ -44,8 +44,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def main(argv=None) -> int:
-    from fluidroll_env.atomic import check_output_folder
-    from fluidroll_env.evaluation import evaluate, markdown_table, parse_env_kwargs
+    from fluidroll_env.studies.evaluation import evaluate, markdown_table, parse_env_kwargs
+    from fluidroll_env.util.atomic import check_output_folder
 
     args = parse_args(argv)
     try:

@@ -24,7 +24,7 @@ HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "agen
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    from fluidroll_env.training import ALGOS, TrainConfig
+    from fluidroll_env.train.training import ALGOS, TrainConfig
 
     d = TrainConfig()
     p = argparse.ArgumentParser(
@@ -94,12 +94,12 @@ def main(argv=None) -> int:
 
 def _main(argv=None) -> int:
     import fluidroll_env  # noqa: F401  (registers the envs)
-    from fluidroll_env.hyperparams import HyperparamError, parse_key_values
-    from fluidroll_env.training import TrainConfig, train
+    from fluidroll_env.train.hyperparams import HyperparamError, parse_key_values
+    from fluidroll_env.train.training import TrainConfig, train
 
     args = parse_args(argv)
     if args.optimize:
-        from fluidroll_env.optimize import main as optimize_main
+        from fluidroll_env.train.sweeps import main as optimize_main
 
         return optimize_main(args, HYPERPARAMS_DIR)
     try:
@@ -130,7 +130,7 @@ def _main(argv=None) -> int:
         return 130
     if args.benchmark_episodes <= 0:
         return 0
-    from fluidroll_env.evaluation import benchmark_run
+    from fluidroll_env.studies.evaluation import benchmark_run
 
     try:
         benchmark_run(result["run_dir"], episodes=args.benchmark_episodes, seed=0)

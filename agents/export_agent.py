@@ -17,9 +17,9 @@ import shutil
 import sys
 
 import fluidroll_env  # noqa: F401
-from fluidroll_env.atomic import atomic_save, write_json
-from fluidroll_env.controllers import resolve_agent
-from fluidroll_env.evaluation import evaluate
+from fluidroll_env.control import resolve_agent
+from fluidroll_env.studies.evaluation import evaluate
+from fluidroll_env.util.atomic import atomic_save, write_json
 
 
 def main(argv=None) -> int:

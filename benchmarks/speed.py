@@ -28,7 +28,7 @@ import numpy as np
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
 from fluidroll_env import FluidRollParams
-from fluidroll_env.sb3 import FluidRollVecEnv
+from fluidroll_env.envs.sb3 import FluidRollVecEnv
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 import reference  # noqa: E402

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 import fluidroll_env  # noqa: F401
-from fluidroll_env.atomic import atomic_save
+from fluidroll_env.util.atomic import atomic_save
 
 
 def main(path: str) -> None:

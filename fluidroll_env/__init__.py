@@ -3,60 +3,79 @@
 ``import fluidroll_env`` registers ``FluidRoll-v0`` (the paper's distance task),
 ``FluidRollSpeed-v0`` (speed tracking), ``FluidRollGoal-v0`` (goal reaching) and
 ``FluidRollRandom-v0`` (the distance task on ±10 % randomised physics);
-``gym.make("FluidRoll-v0")`` then builds the single environment. `fluidroll_spec` checks
-that an id is a FluidRoll one (the tools' command lines use it), `fluidroll_ids` lists them.
+``gym.make("FluidRoll-v0")`` then builds the single environment.
+
+The package is layered; each subpackage uses only those listed before it:
+
+* `fluidroll_env.util`: atomic file writes and progress bars;
+* `fluidroll_env.physics`: parameters, equations of motion, integration, the batched simulator;
+* `fluidroll_env.envs`: tasks and the Gymnasium shells (single, vector, Stable-Baselines3);
+* `fluidroll_env.control`: controllers (feed-forward, PD, trajectory optimisation, trained agents);
+* `fluidroll_env.train`: training, hyper-parameter files and sweeps;
+* `fluidroll_env.studies`: benchmarking and the paper's study.
+
+The names below are the public API; `make_sb3_env` and `FluidRollVecEnv` need
+Stable-Baselines3 and are imported when first used.
 """
 
-import gymnasium as gym
-from gymnasium.envs.registration import register, registry
+import importlib
+import importlib.abc
+import importlib.util
+import sys
 
-from . import _kernel_cache
+from .physics import kernel_cache
 
-_kernel_cache.refresh()  # before any kernel loads from numba's cache
+kernel_cache.refresh()  # before any kernel loads from numba's cache
 
-from .env import FluidRollEnv  # noqa: E402
-from .integrate import IntegratorSettings  # noqa: E402
-from .params import FluidRollParams  # noqa: E402
-from .vector import FluidRollVectorEnv  # noqa: E402
+from .envs import FluidRollEnv, FluidRollVectorEnv  # noqa: E402
+from .envs.registry import fluidroll_ids, fluidroll_spec, register_envs  # noqa: E402
+from .physics import EnvSettings, FluidRollParams, IntegratorSettings  # noqa: E402
 
 __all__ = [
-    "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "IntegratorSettings", "fluidroll_spec", "fluidroll_ids",
+    "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "EnvSettings", "IntegratorSettings", "fluidroll_spec",
+    "fluidroll_ids", "make_sb3_env", "FluidRollVecEnv",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-VECTOR_ENTRY_POINT = "fluidroll_env.vector:FluidRollVectorEnv"
+register_envs()
 
-# id: (max_episode_steps, kwargs). 200 and 500 steps are 4 s and 10 s at the default dt.
-ENV_IDS = {
-    "FluidRoll-v0": (200, {}),
-    "FluidRollSpeed-v0": (500, {"task": "speed"}),
-    "FluidRollGoal-v0": (500, {"task": "goal"}),
-    "FluidRollRandom-v0": (200, {"randomize": "standard"}),
+_LAZY = {"make_sb3_env": "fluidroll_env.envs.sb3", "FluidRollVecEnv": "fluidroll_env.envs.sb3"}
+
+MOVED_MODULES = {
+    "fluidroll_env.sb3": "fluidroll_env.envs.sb3",
+    "fluidroll_env.tasks": "fluidroll_env.envs.tasks",
+    "fluidroll_env.controllers": "fluidroll_env.control",
+    "fluidroll_env.paper": "fluidroll_env.studies.paper",
 }
-
-for _id, (_steps, _kwargs) in ENV_IDS.items():
-    if _id not in registry:
-        register(
-            id=_id,
-            entry_point="fluidroll_env.env:FluidRollEnv",
-            vector_entry_point=VECTOR_ENTRY_POINT,
-            max_episode_steps=_steps,
-            kwargs=_kwargs,
-        )
+"""Module paths of the first release, still importable, and where their contents live now."""
 
 
-def fluidroll_spec(env_id: str) -> gym.envs.registration.EnvSpec:
-    """The registration of a FluidRoll env id; ``ValueError`` listing the registered ones for any other id."""
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error:
-        spec = None
-    if spec is None or spec.vector_entry_point != VECTOR_ENTRY_POINT:
-        what = f"unknown env id {env_id!r}" if spec is None else f"{env_id!r} is not a FluidRoll environment"
-        raise ValueError(f"{what}; registered FluidRoll ids: {', '.join(fluidroll_ids())}")
-    return spec
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'fluidroll_env' has no attribute {name!r}")
 
 
-def fluidroll_ids() -> list[str]:
-    """The registered FluidRoll env ids (those built on `FluidRollVectorEnv`), sorted."""
-    return sorted(k for k, s in registry.items() if s.vector_entry_point == VECTOR_ENTRY_POINT)
+class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports a name of `MOVED_MODULES` as a module holding the public names of its new home."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname not in MOVED_MODULES:
+            return None
+        real = importlib.util.find_spec(MOVED_MODULES[fullname])
+        spec = importlib.util.spec_from_loader(fullname, self, is_package=real.submodule_search_locations is not None)
+        if real.submodule_search_locations is not None:
+            spec.submodule_search_locations = list(real.submodule_search_locations)
+        return spec
+
+    def create_module(self, spec):
+        return None
+
+    def exec_module(self, module):
+        real = importlib.import_module(MOVED_MODULES[module.__name__])
+        module.__dict__.update({k: v for k, v in vars(real).items() if not k.startswith("__")})
+        module.__doc__ = f"Moved to `{real.__name__}`; this name keeps working.\n\n{real.__doc__ or ''}"
+
+
+if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
+    sys.meta_path.append(_MovedModuleFinder())

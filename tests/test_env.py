@@ -18,8 +18,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import fluidroll_env
-import fluidroll_env.env
-import fluidroll_env.params
+import fluidroll_env.envs.single
+import fluidroll_env.physics.params
 from fluidroll_env import FluidRollParams
 
 STEPS = 200
@@ -151,7 +151,7 @@ def test_copy_mid_episode_continues_identically(method):
     for action in actions[:60]:
         env.step(action)
     twin = pickle.loads(pickle.dumps(env)) if method == "pickle" else copy.deepcopy(env)
-    assert twin is not env and twin.unwrapped.sim is not env.unwrapped.sim
+    assert twin is not env and twin.unwrapped.core is not env.unwrapped.core
     for action in actions[60:]:
         assert step_record(env.step(action)) == step_record(twin.step(action))
     # The random generator was copied too.
@@ -408,7 +408,7 @@ def test_blow_up_is_undone_and_truncates(make_env):
 # -- documentation ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("module", [fluidroll_env.env, fluidroll_env.params], ids=["env", "params"])
+@pytest.mark.parametrize("module", [fluidroll_env.envs.single, fluidroll_env.physics.params], ids=["env", "params"])
 def test_docstring_examples(module):
     """The doctest examples in the env's and the parameters' docstrings run and give the printed results."""
     result = doctest.testmod(module, verbose=False, report=True)

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
-from fluidroll_env.controllers import (
+from fluidroll_env.control import (
     BestConstantTorque,
     ConstantTorque,
     PaperExponential,
@@ -29,8 +29,8 @@ from fluidroll_env.controllers import (
     make_controller,
     resolve_agent,
 )
-from fluidroll_env.evaluation import SCHEMA, benchmark_run, evaluate, markdown_table
-from fluidroll_env.rollout import run_episode
+from fluidroll_env.control.rollout import run_episode
+from fluidroll_env.studies.evaluation import SCHEMA, benchmark_run, evaluate, markdown_table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -309,7 +309,7 @@ def test_specs_build_the_documented_controllers(tmp_path):
     for spec, cls in kinds.items():
         assert type(make_controller(spec)) is cls
     pd = make_controller("pd:target=-1.4,kp=3,kd=0.2")
-    assert (pd.target, pd.kp, pd.kd) == (-1.4, 3e-3, pytest.approx(0.2e-3))
+    assert (pd.overrides["target"], pd.kp, pd.kd) == (-1.4, 3e-3, pytest.approx(0.2e-3))
     opt = make_controller("optimal:population=8,iterations=1,knots=4/8,seed=9")
     assert (opt.population, opt.iterations, opt.knots, opt.seed, len(opt.sigmas)) == (8, 1, (4, 8), 9, 2)
     notzip = tmp_path / "model.zip"

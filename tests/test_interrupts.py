@@ -68,7 +68,7 @@ def run_dirs(log_folder: Path) -> list[str]:
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from fluidroll_env.atomic import atomic_save, atomic_write
+    from fluidroll_env.util.atomic import atomic_save, atomic_write
 
     CHUNK = b"x" * (1 << 19)
 
@@ -205,11 +205,11 @@ PAPER_ERRORS = {
 
 @pytest.mark.parametrize("case", list(PAPER_ERRORS), ids=list(PAPER_ERRORS))
 def test_paper_rejects_bad_input(case, files, tmp_path):
-    """python -m fluidroll_env.paper: bad parameters exit with status 2 and a message naming them and the
+    """python -m fluidroll_env.studies.paper: bad parameters exit with status 2 and a message naming them and the
     valid choices; parameters too extreme to integrate are an error, not a report of cut-short runs."""
     args, needles = PAPER_ERRORS[case]
     args = args if "--out" in args else ["--out", str(tmp_path / "out"), *args]
-    proc = run([sys.executable, "-m", "fluidroll_env.paper", "--no-progress", *args], cwd=files)
+    proc = run([sys.executable, "-m", "fluidroll_env.studies.paper", "--no-progress", *args], cwd=files)
     assert_one_line_error(proc, "fluidroll-paper", *needles)
     assert not (tmp_path / "out" / "results.json").exists()
 

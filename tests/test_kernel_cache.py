@@ -2,7 +2,7 @@
 
 import os
 
-from fluidroll_env import _kernel_cache
+from fluidroll_env.physics import kernel_cache as _kernel_cache
 
 
 def _fake_package(tmp_path):
@@ -32,8 +32,7 @@ def test_cache_is_kept_while_sources_are_unchanged_and_emptied_when_one_changes(
 
 def test_the_installed_package_has_a_current_stamp():
     """Importing the package leaves a stamp that matches its kernel sources."""
-    import fluidroll_env
 
-    folder = os.path.dirname(fluidroll_env.__file__)
+    folder = os.path.dirname(_kernel_cache.__file__)
     with open(os.path.join(folder, "__pycache__", _kernel_cache.STAMP_NAME)) as f:
         assert f.read().strip() == _kernel_cache.sources_hash(folder)

@@ -27,9 +27,9 @@ import yaml
 
 optuna = pytest.importorskip("optuna")
 
-from fluidroll_env.hyperparams import load_hyperparams, prepare_hyperparams  # noqa: E402
-from fluidroll_env.optimize import count_trials, write_results  # noqa: E402
-from fluidroll_env.search_spaces import SEARCH_SPACES  # noqa: E402
+from fluidroll_env.train.hyperparams import load_hyperparams, prepare_hyperparams  # noqa: E402
+from fluidroll_env.train.search_spaces import SEARCH_SPACES  # noqa: E402
+from fluidroll_env.train.sweep_report import count_trials, write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "FluidRoll-v0"
@@ -147,8 +147,8 @@ def postgres_url():
 @pytest.mark.parametrize("algo", sorted(SEARCH_SPACES))
 def test_search_space_gives_valid_hyperparams(algo):
     """Every space's samples make an algorithm, and its docstring documents every parameter it samples."""
-    from fluidroll_env.sb3 import make_sb3_env
-    from fluidroll_env.training import _algos
+    from fluidroll_env.envs.sb3 import make_sb3_env
+    from fluidroll_env.train.training import algorithm_classes as _algos
 
     space = SEARCH_SPACES[algo]
     base = load_hyperparams(str(ROOT / "agents" / "hyperparams" / f"{algo}.yml"), ENV_ID)
@@ -193,7 +193,7 @@ def test_budget_counts_ended_trials_but_not_interrupted_ones():
 @pytest.mark.filterwarnings("ignore::UserWarning", "ignore::optuna.exceptions.ExperimentalWarning")
 def test_trial_of_a_dead_worker_is_queued_again(tmp_path):
     """A RUNNING trial without heartbeat for the grace period is failed, queued again and not counted."""
-    from fluidroll_env.optimize import _make_storage
+    from fluidroll_env.train.storage import make_storage as _make_storage
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = _make_storage(f"sqlite:///{tmp_path / 'study.db'}", heartbeat_interval=1, grace_period=1)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fluidroll_env import FluidRollParams
-from fluidroll_env.paper import (
+from fluidroll_env.studies.paper import (
     FIGURE_FILES,
     find_critical_torque,
     first_top_pass_time,
@@ -121,7 +121,7 @@ def test_control_step_must_divide_the_run(capsys, tmp_path):
 
 def test_command_line_writes_every_file(tmp_path):
     out = tmp_path / "figures"
-    cmd = [sys.executable, "-m", "fluidroll_env.paper", "--out", str(out), "--no-progress",
+    cmd = [sys.executable, "-m", "fluidroll_env.studies.paper", "--out", str(out), "--no-progress",
            "--torques", "0.24", "0.3", "--initial-rates", str(-math.pi), str(math.pi), "--scan-points", "11"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr

@@ -16,8 +16,8 @@ import reference
 from reference import VARIANT_IDS, VARIANTS
 
 from fluidroll_env import FluidRollParams
-from fluidroll_env.dynamics import energy, rest_state
-from fluidroll_env.integrate import advance
+from fluidroll_env.physics.dynamics import energy, rest_state
+from fluidroll_env.physics.integrate import advance
 
 DT = 0.02
 STEPS = 200  # the paper's 4 s horizon

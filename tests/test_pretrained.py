@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import fluidroll_env  # noqa: F401
-from fluidroll_env.controllers import ConstantTorque, make_controller
-from fluidroll_env.rollout import run_episode
+from fluidroll_env.control import ConstantTorque, make_controller
+from fluidroll_env.control.rollout import run_episode
 
 PRETRAINED = os.path.join(os.path.dirname(__file__), "..", "agents", "pretrained")
 AGENTS = sorted(name[:-4] for name in os.listdir(PRETRAINED) if name.endswith(".zip"))

@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 
 import fluidroll_env  # noqa: F401  (registers the FluidRoll ids)
 from fluidroll_env import FluidRollParams, FluidRollVectorEnv
-from fluidroll_env.atomic import atomic_save, atomic_write, write_json
-from fluidroll_env.params import kernel_parameters
-from fluidroll_env.sb3 import FluidRollVecEnv
-from fluidroll_env.training import _stop_signals
+from fluidroll_env.envs.sb3 import FluidRollVecEnv
+from fluidroll_env.physics.kernel_parameters import kernel_parameters
+from fluidroll_env.train.training import stop_signals as _stop_signals
+from fluidroll_env.util.atomic import atomic_save, atomic_write, write_json
 
 KINDS = ["single", "vector", "sb3"]
 N = 3  # sub-envs of the vector front-ends
@@ -39,13 +39,13 @@ class Front:
         self.kind = kind
         if kind == "single":
             self.env = gym.make("FluidRoll-v0", **kwargs)
-            self.sim = self.env.unwrapped.sim
+            self.sim = self.env.unwrapped.core.sim
         elif kind == "vector":
             self.env = FluidRollVectorEnv(N, **kwargs)
-            self.sim = self.env.sim
+            self.sim = self.env.core.sim
         else:
             self.env = FluidRollVecEnv(N, **kwargs)
-            self.sim = self.env.venv.sim
+            self.sim = self.env.venv.core.sim
         self.n = 1 if kind == "single" else N
 
     def reset(self, seed=0, options=None):
@@ -300,8 +300,8 @@ def test_one_failing_robot_leaves_the_others_alone():
     extreme = FluidRollParams(screw_lead=1e-9)
     venv = FluidRollVectorEnv(N)
     venv.reset(seed=3)
-    venv.sim.row_params[1] = extreme  # as domain randomisation would set it
-    venv.sim.param_matrix[1] = kernel_parameters(extreme)
+    venv.core.sim.row_params[1] = extreme  # as domain randomisation would set it
+    venv.core.sim.param_matrix[1] = kernel_parameters(extreme)
     singles = [gym.make("FluidRoll-v0") for _ in range(N)]
     for i, env in enumerate(singles):
         env.reset(seed=3 + i)

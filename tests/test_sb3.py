@@ -17,11 +17,12 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 import fluidroll_env  # noqa: F401  (registers the FluidRoll ids)
-from fluidroll_env.controllers import PDController
-from fluidroll_env.sb3 import FluidRollVecEnv, make_sb3_env
-from fluidroll_env.tasks import GoalTask
+from fluidroll_env import FluidRollParams
+from fluidroll_env.control import PDController
+from fluidroll_env.envs.sb3 import FluidRollVecEnv, make_sb3_env
+from fluidroll_env.envs.tasks import GoalTask
 
-VECTOR_ENTRY_POINT = "fluidroll_env.vector:FluidRollVectorEnv"
+VECTOR_ENTRY_POINT = "fluidroll_env.envs.vector:FluidRollVectorEnv"
 ENV_IDS = sorted(k for k, spec in gym.registry.items() if spec.vector_entry_point == VECTOR_ENTRY_POINT)
 SHORT_GOAL = {"task": GoalTask(goal_range=(0.2, 0.3))}
 SMALL_NET = {"net_arch": [32, 32]}
@@ -46,7 +47,7 @@ def actions_for(env_id: str, obs: np.ndarray, rng: np.random.Generator) -> np.nd
     if not terminates(env_id):
         return rng.uniform(-1, 1, (n, 1)).astype(np.float32)
     pd = PDController()
-    pd.task = "goal"
+    pd.attach(GoalTask(), FluidRollParams().body_radius)
     return np.clip(pd.torques(obs) / 0.4e-3 + rng.normal(0, 0.05, n), -1, 1).reshape(n, 1).astype(np.float32)
 
 

@@ -10,10 +10,10 @@ import pytest
 
 import fluidroll_env  # noqa: F401
 from fluidroll_env import FluidRollParams
-from fluidroll_env.controllers import PDController
-from fluidroll_env.params import STANDARD_RANDOMIZATION
-from fluidroll_env.rollout import run_episode
-from fluidroll_env.tasks import GoalTask, SpeedTask
+from fluidroll_env.control import PDController
+from fluidroll_env.control.rollout import run_episode
+from fluidroll_env.envs.tasks import GoalTask, SpeedTask
+from fluidroll_env.physics.params import STANDARD_RANDOMIZATION
 
 TASK_IDS = ("FluidRollSpeed-v0", "FluidRollGoal-v0", "FluidRollRandom-v0")
 
@@ -191,17 +191,15 @@ def test_speed_task_rejects_bad_ranges():
 
 def test_task_metrics_match_the_trajectory():
     """evaluate.py's speed and goal metrics are the RMS speed error, the success and the settling time."""
-    from fluidroll_env.evaluation import TASK_METRICS
-
     env = gym.make("FluidRollSpeed-v0")
     traj = run_episode(env, PDController(), seed=4)
-    metrics = {m.key: m.compute(traj) for m in TASK_METRICS["speed"]}
+    metrics = {m.key: m.compute(traj) for m in SpeedTask.metrics}
     errors = traj["speed"][1:] - traj["target_speed"][1:]
     assert metrics["rms_speed_error"] == pytest.approx(np.sqrt(np.mean(errors**2)))
 
     env = gym.make("FluidRollGoal-v0", task=GoalTask(goal_range=(0.3, 0.5)))
     traj = run_episode(env, PDController(), seed=0)
-    metrics = {m.key: m.compute(traj) for m in TASK_METRICS["goal"]}
+    metrics = {m.key: m.compute(traj) for m in GoalTask.metrics}
     assert metrics["success"] == 1.0
     assert metrics["time_to_settle"] == pytest.approx(0.02 * len(traj.rewards))
     assert metrics["final_distance_to_goal"] < 0.05

@@ -18,7 +18,7 @@ from filelock import FileLock
 from stable_baselines3 import PPO, SAC
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
-from fluidroll_env.training import EVAL_SEED_OFFSET
+from fluidroll_env.train.training import EVAL_SEED_OFFSET
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TRAIN = os.path.join(ROOT, "train.py")

@@ -12,10 +12,11 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import fluidroll_env  # noqa: F401  (registers the FluidRoll ids)
-from fluidroll_env.controllers import PDController
-from fluidroll_env.tasks import GoalTask
+from fluidroll_env import FluidRollParams
+from fluidroll_env.control import PDController
+from fluidroll_env.envs.tasks import GoalTask
 
-VECTOR_ENTRY_POINT = "fluidroll_env.vector:FluidRollVectorEnv"
+VECTOR_ENTRY_POINT = "fluidroll_env.envs.vector:FluidRollVectorEnv"
 ENV_IDS = sorted(k for k, spec in gym.registry.items() if spec.vector_entry_point == VECTOR_ENTRY_POINT)
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 MODE_IDS = ["next-step", "same-step"]
@@ -50,7 +51,7 @@ class Driver:
         self.pd = None
         if terminates(env_id):
             self.pd = PDController()
-            self.pd.task = "goal"
+            self.pd.attach(GoalTask(), FluidRollParams().body_radius)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if self.pd is None:

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .params import (
+from .kernel_parameters import (
     P_BEND_TERM,
     P_DRAG_GAIN,
     P_EXPANSION_LOSS,
@@ -48,22 +48,23 @@ from .params import (
     P_REYNOLDS_MIN,
     P_ROD_GAIN,
     P_STATIC_PRESSURE,
-    FluidRollParams,
-    kernel_parameters,
+    params_matrix,
 )
+from .params import FluidRollParams
 
 __all__ = [
     "THETA", "THETA_DOT", "GAMMA", "GAMMA_DOT", "ROD_POSITION", "ROD_VELOCITY", "STROKE",
-    "STATE_SIZE", "rest_state", "derivatives", "core_torque", "energy",
+    "STATE_SIZE", "KERNEL_OPTIONS", "as_batch", "rest_state", "derivatives", "core_torque", "energy",
 ]
 
 THETA, THETA_DOT, GAMMA, GAMMA_DOT, ROD_POSITION, ROD_VELOCITY, STROKE = range(7)
 STATE_SIZE = 7
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+KERNEL_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
+"""numba options of every compiled kernel: cached on disk, releasing the GIL, IEEE semantics."""
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def pressure_at_core(torque, rod_velocity, stroke, p):
     """P_p, the fluid pressure entering the main pipe (Pa), Eqs. (9), (16)–(17).
 
@@ -86,7 +87,7 @@ def pressure_at_core(torque, rod_velocity, stroke, p):
     return p_p, v_p
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def loss_coefficient(gamma_dot, pump_flow_speed, p):
     """k_loss of Eq. (21): head loss plus drag, the factor of ½ r² γ̇|γ̇| in the core's loss force.
 
@@ -103,7 +104,7 @@ def loss_coefficient(gamma_dot, pump_flow_speed, p):
     return f_lp * p[P_HEAD_GAIN] + p[P_DRAG_GAIN]
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p):
     """τ_γ (N·m), Eq. (21), given the pressure P_p (Pa) and pump flow V_p (m/s) at the core.
 
@@ -115,14 +116,14 @@ def torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p):
     return -drive * p[P_PRESSURE_ARM] * pressure - p[P_LOSS_ARM] * k_loss * gamma_dot * abs(gamma_dot)
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
     """τ_γ, the fluid's torque on the core about the pipe's centre (N·m), Eq. (21)."""
     p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
     return torque_from_pressure(gamma_dot, p_p, v_p, torque, p)
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
     """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) with torque τ_γ on the core.
 
@@ -147,7 +148,7 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
     return theta_ddot, gamma_ddot
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, p):
     """(θ̈, γ̈) given the pressure at the core; the integrator's inner right-hand side.
 
@@ -158,7 +159,7 @@ def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_
     return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, p)
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, p):
     """(θ̈, γ̈) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6)."""
     p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
@@ -168,7 +169,8 @@ def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, t
 # -- batched public API -----------------------------------------------------------
 
 
-def _as_batch(state: np.ndarray, torque, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def as_batch(state: np.ndarray, torque, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(states (N, 7), torques (N,), kernel parameter matrix (N, K))`` as contiguous float64 arrays."""
     state = np.ascontiguousarray(np.atleast_2d(np.asarray(state, dtype=np.float64)))
     if state.shape[-1] != STATE_SIZE:
         raise ValueError(f"state must have {STATE_SIZE} columns (θ, θ̇, γ, γ̇, D_L, V_L, s), got shape {state.shape}")
@@ -177,18 +179,7 @@ def _as_batch(state: np.ndarray, torque, params) -> tuple[np.ndarray, np.ndarray
     return state, torque, params_matrix(params, n)
 
 
-def params_matrix(params, n: int) -> np.ndarray:
-    """A (n, K) matrix of kernel parameters from one `FluidRollParams` or a sequence of n of them."""
-    if isinstance(params, FluidRollParams):
-        row = kernel_parameters(params)
-        return np.broadcast_to(row, (n, row.shape[0]))
-    rows = [kernel_parameters(p) for p in params]
-    if len(rows) != n:
-        raise ValueError(f"got {len(rows)} parameter sets for a batch of {n} states")
-    return np.stack(rows)
-
-
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _derivatives_kernel(state, torque, p, out):
     for i in range(state.shape[0]):
         s = state[i]
@@ -216,7 +207,7 @@ def derivatives(state, torque, params: FluidRollParams) -> np.ndarray:
     Returns:
         (N, 6) array of (θ̇, θ̈, γ̇, γ̈, V_L, V̇_L) in rad/s, rad/s², m/s, m/s².
     """
-    state, torque, p = _as_batch(state, torque, params)
+    state, torque, p = as_batch(state, torque, params)
     out = np.empty((state.shape[0], 6))
     _derivatives_kernel(state, torque, np.ascontiguousarray(p), out)
     return out
@@ -224,7 +215,7 @@ def derivatives(state, torque, params: FluidRollParams) -> np.ndarray:
 
 def core_torque(state, torque, params: FluidRollParams) -> np.ndarray:
     """τ_γ (N·m) for each row of ``state`` under motor torque ``torque`` (N·m), Eq. (21)."""
-    state, torque, p = _as_batch(state, torque, params)
+    state, torque, p = as_batch(state, torque, params)
     return np.array(
         [
             core_torque_scalar(s[GAMMA_DOT], s[ROD_VELOCITY], s[STROKE], t, row)

@@ -10,13 +10,13 @@ they can never go stale when a field is overridden.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FluidRollParams", "kernel_parameters", "randomization_ranges", "STANDARD_RANDOMIZATION"]
+__all__ = ["FluidRollParams", "randomization_ranges", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES"]
 
 PIPE_REYNOLDS_SPEEDS = ("core", "pump")
 HEAD_LOSS_FORMS = ("paper", "force")
@@ -109,10 +109,10 @@ class FluidRollParams:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name in _CHOICES:
-                if not isinstance(value, str) or value not in _CHOICES[f.name]:
+            if f.name in MODEL_SWITCHES:
+                if not isinstance(value, str) or value not in MODEL_SWITCHES[f.name]:
                     raise ValueError(
-                        f"FluidRollParams.{f.name} must be one of {_CHOICES[f.name]}, got {value!r}"
+                        f"FluidRollParams.{f.name} must be one of {MODEL_SWITCHES[f.name]}, got {value!r}"
                     )
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -203,6 +203,17 @@ class FluidRollParams:
         """The parameters as a plain dict (for configs and JSON)."""
         return dataclasses.asdict(self)
 
+    @classmethod
+    def coerce(cls, params) -> FluidRollParams:
+        """A `FluidRollParams` from itself, a mapping of field overrides, or None (the defaults)."""
+        if params is None:
+            return cls()
+        if isinstance(params, cls):
+            return params
+        if isinstance(params, Mapping):
+            return cls().replace(**dict(params))
+        raise ValueError(f"params must be a FluidRollParams or a mapping of its fields, got {type(params).__name__}")
+
 
 STANDARD_RANDOMIZATION = {
     "body_mass": 0.1,
@@ -232,7 +243,7 @@ def randomization_ranges(spec, params: FluidRollParams) -> tuple[tuple[str, floa
         spec = STANDARD_RANDOMIZATION
     if not isinstance(spec, dict):
         raise ValueError(f"randomize must be a dict mapping parameter names to ranges, got {type(spec).__name__}")
-    numeric = [name for name in FluidRollParams.field_names() if name not in _CHOICES]
+    numeric = [name for name in FluidRollParams.field_names() if name not in MODEL_SWITCHES]
     ranges = []
     for name in sorted(spec):
         if name not in numeric:
@@ -278,94 +289,5 @@ _POSITIVE = frozenset(
 _NON_NEGATIVE = frozenset(
     {"body_inertia", "bend_loss_coefficient", "drag_coefficient", "rod_friction", "expansion_loss_coefficient"}
 )
-_CHOICES = {"pipe_reynolds_speed": PIPE_REYNOLDS_SPEEDS, "head_loss": HEAD_LOSS_FORMS}
-
-
-# -- the packed vector the compiled kernels read --------------------------------
-# Names (and, below, indices P_<NAME>) of the float64 vector returned by `kernel_parameters`:
-# the parameters the equations read directly, then constants derived from them once so that
-# the right-hand side does no repeated work.
-KERNEL_PARAMETER_NAMES = (
-    "BODY_RADIUS", "PIPE_RADIUS", "CORE_MASS", "STROKE_LENGTH", "REYNOLDS_MIN",
-    "PUMP_REYNOLDS",      # 1 if Re_p uses the pump flow V_p, 0 for the core speed r|γ̇|
-    "CORE_AREA",          # A_c (m²)
-    "ROD_GAIN",           # k_rod (m/s² per N·m), Eq. (8)
-    "INERTIA_A",          # m_c r² (kg·m²)
-    "INERTIA_B",          # m_c R r (kg·m²)
-    "INERTIA_C",          # M_b R² + I_b + m_c R² + m_c r² (kg·m²)
-    "GRAVITY_TORQUE",     # m' g r (N·m), Eq. (22)
-    "PRESSURE_ARM",       # r A_c (m³): torque per pascal
-    "LOSS_ARM",           # ½ r³ (m³)
-    "RE_CORE_GAIN",       # L_P r ρ_f / μ_f (s): Re_p per rad/s of |γ̇|
-    "RE_PUMP_GAIN",       # L_P ρ_f / μ_f (s/m): Re_p per m/s of V_p
-    "PIPE_LENGTH",        # L_P (m)
-    "BEND_TERM",          # K_b D_c (m), so that f_p L'_P = f_p L_P + K_b D_c, Eq. (14)
-    "HEAD_GAIN",          # 1/(D_c g) ("paper") or ρ_f A_c / D_c ("force"), Eq. (21) and E3
-    "DRAG_GAIN",          # C_D ρ_f A_c (kg/m)
-    "FLUID_DENSITY",      # ρ_f (kg/m³)
-    "STATIC_PRESSURE",    # ρ_f g (Z_il − Z_p (1 − cos γ_il)) (Pa), Eq. (16)
-    "RE_IL_GAIN",         # L_IL ρ_f / μ_f (s/m): Re_il per m/s of V_il
-    "IL_LENGTH_RATIO",    # L_IL / D_il
-    "EXPANSION_LOSS",     # K_S.E.
-    "PRESSURE_GAIN_EXTEND",   # 2πη / (ℓ A_cl) while extending (Pa per N·m), Eq. (16)
-    "PRESSURE_GAIN_RETRACT",  # the same while retracting
-    "IL_SPEED_EXTEND",    # V_il / V_cl = A_cl / A_il while extending
-    "IL_SPEED_RETRACT",
-    "PIPE_SPEED_EXTEND",  # V_p / V_cl = A_cl / A_c while extending
-    "PIPE_SPEED_RETRACT",
-)
-globals().update({f"P_{name}": i for i, name in enumerate(KERNEL_PARAMETER_NAMES)})
-N_KERNEL_PARAMETERS = len(KERNEL_PARAMETER_NAMES)
-
-
-@functools.lru_cache(maxsize=256)
-def kernel_parameters(params: FluidRollParams) -> np.ndarray:
-    """Pack ``params`` and its derived constants into the float64 vector the kernels read.
-
-    The entries are named by ``KERNEL_PARAMETER_NAMES``; the result is read-only and cached
-    per parameter value.
-    """
-    p = params
-    rho, g, r, big_r, m_c = p.fluid_density, p.gravity, p.pipe_radius, p.body_radius, p.core_mass
-    a_c = p.core_area
-    pump_gain = 2.0 * math.pi * p.screw_efficiency / p.screw_lead
-    head_gain = rho * a_c / p.core_diameter if p.head_loss == "force" else 1.0 / (p.core_diameter * g)
-    values = dict(
-        BODY_RADIUS=big_r,
-        PIPE_RADIUS=r,
-        CORE_MASS=m_c,
-        STROKE_LENGTH=p.stroke_length,
-        REYNOLDS_MIN=p.reynolds_min,
-        PUMP_REYNOLDS=1.0 if p.pipe_reynolds_speed == "pump" else 0.0,
-        CORE_AREA=a_c,
-        ROD_GAIN=p.rod_acceleration_gain,
-        INERTIA_A=m_c * r * r,
-        INERTIA_B=m_c * big_r * r,
-        INERTIA_C=p.body_mass * big_r**2 + p.body_inertia + m_c * big_r**2 + m_c * r * r,
-        GRAVITY_TORQUE=p.apparent_core_mass * g * r,
-        PRESSURE_ARM=r * a_c,
-        LOSS_ARM=0.5 * r**3,
-        RE_CORE_GAIN=p.pipe_length * r * rho / p.fluid_viscosity,
-        RE_PUMP_GAIN=p.pipe_length * rho / p.fluid_viscosity,
-        PIPE_LENGTH=p.pipe_length,
-        BEND_TERM=p.bend_loss_coefficient * p.core_diameter,
-        HEAD_GAIN=head_gain,
-        DRAG_GAIN=p.drag_coefficient * rho * a_c,
-        FLUID_DENSITY=rho,
-        STATIC_PRESSURE=rho * g * (
-            p.injection_line_height - p.pipe_port_height * (1.0 - math.cos(p.injection_port_angle))
-        ),
-        RE_IL_GAIN=p.injection_line_length * rho / p.fluid_viscosity,
-        IL_LENGTH_RATIO=p.injection_line_length / p.injection_line_diameter,
-        EXPANSION_LOSS=p.expansion_loss_coefficient,
-        PRESSURE_GAIN_EXTEND=pump_gain / p.cylinder_area_extend,
-        PRESSURE_GAIN_RETRACT=pump_gain / p.cylinder_area_retract,
-        IL_SPEED_EXTEND=p.cylinder_area_extend / p.injection_line_area,
-        IL_SPEED_RETRACT=p.cylinder_area_retract / p.injection_line_area,
-        PIPE_SPEED_EXTEND=p.cylinder_area_extend / a_c,
-        PIPE_SPEED_RETRACT=p.cylinder_area_retract / a_c,
-    )
-    assert tuple(values) == KERNEL_PARAMETER_NAMES
-    vector = np.array(list(values.values()), dtype=np.float64)
-    vector.setflags(write=False)
-    return vector
+MODEL_SWITCHES = {"pipe_reynolds_speed": PIPE_REYNOLDS_SPEEDS, "head_loss": HEAD_LOSS_FORMS}
+"""The fields that choose a model variant (not numbers), with their values."""

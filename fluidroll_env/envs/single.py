@@ -8,36 +8,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .integrate import DEFAULT_SETTINGS
-from .simulator import FluidRollSimulator, parse_reset_options
+from ..physics.settings import EnvSettings
+from .core import FluidRollCore, parse_reset_options, validate_actions
 from .tasks import Task
 
-__all__ = ["FluidRollEnv", "validate_actions"]
-
-
-def validate_actions(action, num_envs: int | None = None) -> np.ndarray:
-    """Check and clip actions; returns a float64 array in [-1, 1] of shape (1,) or (num_envs,).
-
-    A single env (``num_envs=None``) takes shape (1,) (or a scalar); a vector env of N takes
-    (N, 1) (or (N,)). Raises ``ValueError`` naming the action for a wrong shape, a
-    non-numeric dtype, or a NaN or infinite entry. Finite values outside [-1, 1] are clipped.
-    """
-    try:
-        a = np.asarray(action)
-    except Exception as exc:  # ragged lists and the like
-        raise ValueError(f"action must be an array of numbers, got {action!r}") from exc
-    if a.dtype.kind not in "fiu":
-        raise ValueError(f"action must be real numbers (float or int), got dtype {a.dtype} in {action!r}")
-    if num_envs is None:
-        ok, expected, n = a.shape in ((1,), ()), "(1,)", 1
-    else:
-        ok, expected, n = a.shape in ((num_envs, 1), (num_envs,)), f"({num_envs}, 1)", num_envs
-    if not ok:
-        raise ValueError(f"action must have shape {expected}, got shape {a.shape}: {action!r}")
-    a = a.astype(np.float64).reshape(n)
-    if not np.isfinite(a).all():
-        raise ValueError(f"action must be finite, got {action!r}; the environment state was not changed")
-    return np.clip(a, -1.0, 1.0)
+__all__ = ["FluidRollEnv"]
 
 
 class FluidRollEnv(gym.Env):
@@ -49,7 +24,8 @@ class FluidRollEnv(gym.Env):
     through a ball screw and a double-acting cylinder. Moving the core shifts the centre
     of mass and rolls the carrier. The model is the one of the paper "A Fluid-Actuated
     Driving Mechanism for Rolling Robots" (rolling-body Eqs. (5)–(6), pump Eqs. (8)–(9),
-    fluid Eqs. (16)–(21)), with the errata documented in the README.
+    fluid Eqs. (16)–(21)), with the departures from the paper's text listed in the model
+    page of the documentation (``docs/model.md``).
 
     Below a critical motor torque (about 0.2487 mN·m from rest) the core *swings* in the
     lower half of the pipe, like a pendulum drive; above it the core *circulates* over
@@ -121,21 +97,24 @@ class FluidRollEnv(gym.Env):
     ## Arguments
 
     * `params`: a `FluidRollParams` (or a dict of its fields), the physics (default: Table I).
-    * `dt`: control step in seconds (default 0.02).
-    * `max_torque`: motor torque at action 1, N·m (default 0.4e-3).
-    * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0).
-    * `reset_noise_scale`: half-width of the start noise (default 0.05).
-    * `render_mode`: `"rgb_array"` or `"human"` (default None).
     * `task`: `"distance"` (this page, the default), `"speed"` or `"goal"`, or a
-      `fluidroll_env.tasks.Task`; the registered ids `FluidRollSpeed-v0` and
-      `FluidRollGoal-v0` pick the other two (see `fluidroll_env.tasks` for their
+      `fluidroll_env.envs.tasks.Task`; the registered ids `FluidRollSpeed-v0` and
+      `FluidRollGoal-v0` pick the other two (see `fluidroll_env.envs.tasks` for their
       observation extras, reward terms and termination).
     * `randomize`: domain randomisation, drawn per episode from `self.np_random`: None
       (default), `"standard"` (±10 % on the masses, the viscosity and the screw
       efficiency, as `FluidRollRandom-v0`) or a dict such as
       `{"core_mass": (0.2, 0.3), "fluid_viscosity": 0.1}` (absolute range, or relative
       half-width). The drawn values are in `info["randomized"]`.
-    * `integrator`: an `IntegratorSettings` (method and step sizes of the integrator).
+    * `render_mode`: `"rgb_array"` or `"human"` (default None).
+    * the env settings (`fluidroll_env.EnvSettings`), as keyword arguments or as one value
+      `settings=EnvSettings(...)`:
+      * `dt`: control step in seconds (default 0.02);
+      * `max_torque`: motor torque at action 1, N·m (default 0.0004);
+      * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0.0);
+      * `reset_noise_scale`: half-width of the start noise, rad and rad/s (default 0.05);
+      * `integrator`: an `IntegratorSettings` or a dict of its fields (method and step
+        sizes of the integrator; default method "auto").
 
     ```python
     >>> import gymnasium as gym
@@ -166,65 +145,58 @@ class FluidRollEnv(gym.Env):
     def __init__(
         self,
         params=None,
-        dt: float = 0.02,
-        max_torque: float = 0.4e-3,
-        ctrl_cost_weight: float = 0.0,
-        reset_noise_scale: float = 0.05,
-        render_mode: str | None = None,
         task: Task | str | None = None,
         randomize=None,
-        integrator=DEFAULT_SETTINGS,
+        render_mode: str | None = None,
+        settings: EnvSettings | None = None,
+        **setting_kwargs,
     ):
-        self.sim = FluidRollSimulator(
-            1,
-            params=params,
-            task=task,
-            randomize=randomize,
-            dt=dt,
-            max_torque=max_torque,
-            ctrl_cost_weight=ctrl_cost_weight,
-            reset_noise_scale=reset_noise_scale,
-            integrator=integrator,
-        )
+        self.core = FluidRollCore(1, params=params, task=task, randomize=randomize,
+                                  settings=EnvSettings.from_kwargs(settings, **setting_kwargs))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        fps = 1.0 / self.sim.dt
+        fps = 1.0 / self.dt
         self.metadata = {**self.metadata, "render_fps": int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps}
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self.observation_space = spaces.Box(self.sim.observation_low, self.sim.observation_high, dtype=np.float32)
+        self.observation_space = spaces.Box(self.core.observation_low, self.core.observation_high, dtype=np.float32)
         self._renderer = None
         self._action = np.zeros(1)
-        self._last_terms = dict.fromkeys(self.sim.task.terms, 0.0)
+        self._last_terms = dict.fromkeys(self.core.task.terms, 0.0)
 
     # Attributes users reach for, forwarded to the simulator.
     @property
     def params(self):
-        """The `FluidRollParams` of this environment."""
-        return self.sim.row_params[0]
+        """The `FluidRollParams` of the current episode (drawn at reset under randomisation)."""
+        return self.core.sim.row_params[0]
+
+    @property
+    def settings(self) -> EnvSettings:
+        """The `EnvSettings` of this environment."""
+        return self.core.settings
 
     @property
     def dt(self) -> float:
         """Control step (s)."""
-        return self.sim.dt
+        return self.core.settings.dt
 
     @property
     def max_torque(self) -> float:
         """Motor torque at action 1 (N·m)."""
-        return self.sim.max_torque
+        return self.core.settings.max_torque
 
     @property
     def task(self) -> Task:
         """The task the reward and termination come from."""
-        return self.sim.task
+        return self.core.task
 
     @property
     def state(self) -> np.ndarray:
         """A copy of the full physical state (θ, θ̇, γ, γ̇, D_L, V_L, s)."""
-        return self.sim.states[0].copy()
+        return self.core.sim.states[0].copy()
 
     def _info(self, numerical_error: bool = False) -> dict:
-        info = self.sim.info(0)
+        info = self.core.info(0)
         info["reward_terms"] = self._last_terms
         info["numerical_error"] = numerical_error
         return info
@@ -232,11 +204,11 @@ class FluidRollEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         parse_reset_options(options)  # a bad option raises before the generator is reseeded
         super().reset(seed=seed)
-        self.sim.reset_row(0, self.np_random, options)
+        self.core.reset_row(0, self.np_random, options)
         self._last_terms = dict.fromkeys(self._last_terms, 0.0)
         if self.render_mode == "human":
             self.render()
-        return self.sim.observations()[0], self._info()
+        return self.core.observations()[0], self._info()
 
     def step(self, action):
         # Fast path for the common case (a float array of shape (1,)); everything else is
@@ -248,13 +220,13 @@ class FluidRollEnv(gym.Env):
             self._action[0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)
         else:
             self._action[:] = validate_actions(action)
-        rewards, terminated, terms, failed = self.sim.step(self._action)
+        rewards, terminated, terms, failed = self.core.step(self._action)
         self._last_terms = {k: float(v[0]) for k, v in terms.items()}
         numerical_error = bool(failed[0])
         if self.render_mode == "human":
             self.render()
         return (
-            self.sim.observations()[0],
+            self.core.observations()[0],
             float(rewards[0]),
             bool(terminated[0]),
             numerical_error,
@@ -272,7 +244,7 @@ class FluidRollEnv(gym.Env):
             from .render import Renderer
 
             self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
-        return self._renderer.draw(self.sim, 0)
+        return self._renderer.draw(self.core, 0)
 
     def close(self):
         if self._renderer is not None:

@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from .dynamics import GAMMA, THETA
+from ..physics.dynamics import GAMMA, THETA
 
 WIDTH, HEIGHT = 600, 400
 PIXELS_PER_METRE = 700.0
@@ -60,9 +60,10 @@ class Renderer:
         pygame.font.init()
         self.font = pygame.font.Font(None, 22)
 
-    def draw(self, sim, row: int):
-        """Draw robot ``row`` of ``sim``; returns an (H, W, 3) uint8 frame in ``"rgb_array"`` mode."""
+    def draw(self, core, row: int):
+        """Draw robot ``row`` of a `FluidRollCore`; returns an (H, W, 3) uint8 frame in ``"rgb_array"`` mode."""
         pg = self.pygame
+        sim = core.sim
         surf = self.surface
         p = sim.row_params[row]
         big_r, r, d_core = p.body_radius, p.pipe_radius, p.core_diameter
@@ -106,7 +107,7 @@ class Renderer:
         pg.draw.circle(surf, CIRCULATION if circulating else SWING, core, max(4, d_core * scale / 2))
 
         # Motor torque bar, from the middle of the gauge; right = positive (forward drive).
-        frac = float(np.clip(sim.motor_torque[row] / sim.max_torque, -1.0, 1.0))
+        frac = float(np.clip(sim.motor_torque[row] / sim.settings.max_torque, -1.0, 1.0))
         gx, gy, gw, gh = 20, 40, 160, 14
         pg.draw.rect(surf, (210, 210, 210), (gx, gy, gw, gh))
         half = gw / 2

@@ -36,10 +36,7 @@ entry of ``agents/hyperparams/<algo>.yml``), ``trials.md`` and ``trials.csv``
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
-import hashlib
-import io
 import json
 import os
 import re
@@ -48,30 +45,30 @@ import sys
 import threading
 import time
 import warnings
-from collections import OrderedDict
 from dataclasses import dataclass, field
 
-import yaml
-
-from .atomic import atomic_save, write_text
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 from .search_spaces import GROUPS, SEARCH_SPACES
+from .storage import (
+    GRACE_PERIOD,
+    HEARTBEAT_INTERVAL,
+    BudgetLock,
+    make_storage,
+    masked_url,
+    requeue,
+    sqlite_url,
+    with_driver,
+)
+from .sweep_report import count_trials, file_entry, write_results
 
 __all__ = [
     "SweepConfig", "TrialInterrupted", "optimize", "write_results", "count_trials", "default_study_name",
     "storage_url", "sweep_folder", "main", "HEARTBEAT_INTERVAL", "GRACE_PERIOD",
 ]
 
-HEARTBEAT_INTERVAL = 30
-"""Seconds between two heartbeats of a running trial in the storage."""
-GRACE_PERIOD = 120
-"""Seconds without a heartbeat after which a running trial is taken as dead, failed and queued again."""
 WAIT_POLL = 2.0
 """Seconds between two looks at the study while this worker waits for others' running trials."""
 
-TARGET_NAME = "Mean return (m)"
-"""The objective's name on the plots."""
-ZOO_ORDER = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs")
 
 
 class TrialInterrupted(Exception):
@@ -141,127 +138,9 @@ def sweep_folder(log_folder: str, algo: str) -> str:
 def storage_url(config: SweepConfig, study_name: str) -> str:
     """The storage URL of a sweep: ``config.storage``, or the default SQLite file in the log folder."""
     if config.storage and "://" in config.storage:
-        return _with_driver(config.storage)
-    path = config.storage or os.path.join(sweep_folder(config.log_folder, config.algo), f"{_safe_name(study_name)}.db")
-    path = os.path.abspath(path)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    return f"sqlite:///{path}"
-
-
-def _with_driver(url: str) -> str:
-    """``url`` with a PostgreSQL driver that is installed when it names none (``postgresql://``,
-    ``postgres://``): psycopg (version 3), else psycopg2. Other URLs are returned as they are."""
-    import importlib.util
-
-    scheme, _, rest = url.partition("://")
-    if scheme not in ("postgresql", "postgres"):
-        return url
-    for module in ("psycopg", "psycopg2"):
-        if importlib.util.find_spec(module) is not None:
-            return f"postgresql+{module}://{rest}"
-    raise ValueError("a PostgreSQL storage needs a driver: pip install -e '.[optimize]' (it installs psycopg)")
-
-
-def _masked(url: str) -> str:
-    """``url`` without its password, for messages."""
-    try:
-        from sqlalchemy.engine import make_url
-
-        return make_url(url).render_as_string(hide_password=True)
-    except Exception:
-        return re.sub(r"://([^:/@]*):[^@]*@", r"://\1:***@", url)
-
-
-# -- the budget ---------------------------------------------------------------------------------------
-def count_trials(trials) -> tuple[int, int]:
-    """``(ended, running)`` of a study's trials.
-
-    ``ended`` counts towards ``--n-trials``: COMPLETE, PRUNED, and FAIL unless the trial was
-    interrupted or queued again (``user_attrs['interrupted']``, or another trial's
-    ``user_attrs['retry_of']`` names it). ``running`` counts RUNNING trials.
-    """
-    from optuna.trial import TrialState
-
-    retried = {t.user_attrs.get("retry_of") for t in trials}
-    ended = running = 0
-    for t in trials:
-        if t.state in (TrialState.COMPLETE, TrialState.PRUNED):
-            ended += 1
-        elif t.state == TrialState.FAIL:
-            ended += not (t.user_attrs.get("interrupted") or t.number in retried)
-        elif t.state == TrialState.RUNNING:
-            running += 1
-    return ended, running
-
-
-def _requeue(study, trial) -> None:
-    """Queue a trial that did not end on its own again, with the same parameters (``retry_of`` names it)."""
-    study.enqueue_trial(dict(trial.params), user_attrs={"retry_of": trial.number})
-
-
-class _BudgetLock:
-    """Serialises "count the trials, then create the next one" over this worker's threads and all workers.
-
-    SQLite: ``flock`` on ``<database>.lock``. PostgreSQL: a session advisory lock keyed by the study
-    name (released by the server if the worker dies). Other storages: this process's threads only.
-    """
-
-    def __init__(self, url: str, study_name: str):
-        self._threads = threading.Lock()
-        self._file = None
-        self._conn = None
-        self.shared = True
-        self._key = int.from_bytes(hashlib.sha256(f"fluidroll-sweep:{study_name}".encode()).digest()[:8],
-                                   "big", signed=True)
-        from sqlalchemy.engine import make_url
-
-        parsed = make_url(url)
-        if parsed.get_backend_name() == "sqlite":
-            database = parsed.database or ""
-            if database and database != ":memory:" and not database.startswith("file:"):
-                self._file = open(os.path.abspath(database) + ".lock", "a+")  # noqa: SIM115 - held for the run
-        elif parsed.get_backend_name() == "postgresql":
-            from sqlalchemy import create_engine
-            from sqlalchemy.pool import NullPool
-
-            engine = create_engine(url, poolclass=NullPool)
-            self._conn = engine.connect().execution_options(isolation_level="AUTOCOMMIT")
-        else:
-            self.shared = False
-
-    def acquire(self) -> None:
-        self._threads.acquire()
-        try:
-            if self._file is not None:
-                import fcntl
-
-                fcntl.flock(self._file.fileno(), fcntl.LOCK_EX)
-            elif self._conn is not None:
-                from sqlalchemy import text
-
-                self._conn.execute(text("SELECT pg_advisory_lock(:k)"), {"k": self._key})
-        except BaseException:
-            self._threads.release()
-            raise
-
-    def release(self) -> None:
-        try:
-            if self._file is not None:
-                import fcntl
-
-                fcntl.flock(self._file.fileno(), fcntl.LOCK_UN)
-            elif self._conn is not None:
-                from sqlalchemy import text
-
-                self._conn.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": self._key})
-        finally:
-            self._threads.release()
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-        if self._conn is not None:
-            self._conn.close()
+        return with_driver(config.storage)
+    return sqlite_url(config.storage or os.path.join(sweep_folder(config.log_folder, config.algo),
+                                                     f"{_safe_name(study_name)}.db"))
 
 
 # -- one trial ------------------------------------------------------------------------------------------
@@ -296,16 +175,6 @@ class _FixedTrial:
         return self.trial.suggest_categorical(name, choices)
 
 
-def _file_entry(entry: dict) -> OrderedDict:
-    """A hyper-parameter entry in the files' order: the zoo's keys, the rest sorted, policy_kwargs last."""
-    out = OrderedDict((k, entry[k]) for k in ZOO_ORDER if k in entry)
-    for key in sorted(k for k in entry if k not in out and k != "policy_kwargs"):
-        out[key] = entry[key]
-    if "policy_kwargs" in entry:
-        out["policy_kwargs"] = entry["policy_kwargs"]
-    return out
-
-
 def _json_safe(value):
     return json.loads(json.dumps(value, default=str))
 
@@ -314,7 +183,7 @@ class _Setup:
     """What every trial of this worker shares: the resolved options, the stop flag and the lock."""
 
     def __init__(self, config: SweepConfig, hyperparams_dir: str):
-        from . import fluidroll_spec
+        from ..envs.registry import fluidroll_spec
         from .training import ALGOS
 
         if config.algo not in ALGOS:
@@ -376,9 +245,9 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from ..envs.sb3 import make_sb3_env
     from .callbacks import PeriodicEvaluation
-    from .sb3 import make_sb3_env
-    from .training import EVAL_SEED_OFFSET, _algos, normalized
+    from .training import EVAL_SEED_OFFSET, algorithm_classes, normalized
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -410,7 +279,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     venv = eval_env = None
     try:
         sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.n_envs)
-        entry = _file_entry({**setup.base, **sampled, **setup.fixed})
+        entry = file_entry({**setup.base, **sampled, **setup.fixed})
         trial.set_user_attr("hyperparams", _json_safe(dict(entry)))
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
         torch.set_num_threads(1)
@@ -418,8 +287,8 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
         venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=config.seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
-        model = _algos()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device, verbose=0,
-                                      **prepared["algo_kwargs"])
+        model = algorithm_classes()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device,
+                                                 verbose=0, **prepared["algo_kwargs"])
         evaluation = TrialEvaluation(
             eval_env, eval_every=max(1, setup.n_timesteps // config.n_evaluations), n_episodes=config.eval_episodes,
             seed=config.seed + EVAL_SEED_OFFSET, run_dir=None, on_result=on_result,
@@ -465,31 +334,6 @@ def _open_study(setup: _Setup, storage):
     raise AssertionError("unreachable")
 
 
-def _make_storage(url: str, heartbeat_interval: int = HEARTBEAT_INTERVAL, grace_period: int = GRACE_PERIOD):
-    """Optuna's RDB storage at ``url``, with heartbeats; a trial whose worker died is failed and queued again."""
-    import optuna
-
-    engine_kwargs = {"pool_pre_ping": True}
-    if url.startswith("sqlite"):
-        engine_kwargs = {"connect_args": {"timeout": 60}}
-    last = None
-    for _ in range(5):  # workers starting together may race to create the tables
-        try:
-            return optuna.storages.RDBStorage(
-                url, engine_kwargs=engine_kwargs, heartbeat_interval=heartbeat_interval, grace_period=grace_period,
-                heartbeat_stale_trial_callback=_requeue,
-            )
-        except ModuleNotFoundError as exc:
-            raise ValueError(f"storage {_masked(url)} needs the module {exc.name!r}: "
-                             f"pip install -e '.[optimize]'") from None
-        except Exception as exc:  # noqa: BLE001 - retried, then reported
-            if "No module named" in str(exc):
-                raise ValueError(f"storage {_masked(url)}: {exc}; pip install -e '.[optimize]'") from None
-            last = exc
-            time.sleep(0.5)
-    raise ValueError(f"cannot open the storage {_masked(url)}: {last}")
-
-
 def _check_study(study, setup: _Setup, log) -> None:
     """Record the sweep's settings on a new study; refuse a study of another algorithm or env."""
     attrs = study.user_attrs
@@ -509,7 +353,7 @@ def _check_study(study, setup: _Setup, log) -> None:
                 f"this worker uses {mine[key]!r}")
 
 
-def _next_trial(study, setup: _Setup, lock: _BudgetLock, thread: int) -> bool:
+def _next_trial(study, setup: _Setup, lock: BudgetLock, thread: int) -> bool:
     """Run the study's next trial if the budget allows; returns False once the study has its trials."""
     held = [True]
 
@@ -540,11 +384,11 @@ def _next_trial(study, setup: _Setup, lock: _BudgetLock, thread: int) -> bool:
         if held[0]:
             lock.release()
     if finished and finished[0].user_attrs.get("interrupted"):
-        _requeue(study, finished[0])
+        requeue(study, finished[0])
     return True
 
 
-def _worker(setup: _Setup, storage, lock: _BudgetLock, thread: int, errors: list) -> None:
+def _worker(setup: _Setup, storage, lock: BudgetLock, thread: int, errors: list) -> None:
     """Run trials until the study has ``n_trials`` ended ones, or until asked to stop."""
     import optuna
 
@@ -558,187 +402,6 @@ def _worker(setup: _Setup, storage, lock: _BudgetLock, thread: int, errors: list
         setup.stop.set()
 
 
-# -- results --------------------------------------------------------------------------------------------
-class _Dumper(yaml.SafeDumper):
-    """YAML in the style of agents/hyperparams: strings quoted, ``policy_kwargs`` in double quotes."""
-
-
-def _represent_str(dumper, value):
-    return dumper.represent_scalar("tag:yaml.org,2002:str", value, style='"' if "(" in value else "'")
-
-
-class _Key(str):
-    """A mapping key, written plain."""
-
-
-_Dumper.add_representer(str, _represent_str)
-_Dumper.add_representer(_Key, lambda dumper, value: dumper.represent_scalar("tag:yaml.org,2002:str", str(value)))
-
-
-def _duration(trial) -> float | None:
-    if trial.datetime_start is None or trial.datetime_complete is None:
-        return None
-    return (trial.datetime_complete - trial.datetime_start).total_seconds()
-
-
-def _note(trial, retried_by: dict) -> str:
-    parts = []
-    if "retry_of" in trial.user_attrs:
-        parts.append(f"retry of #{trial.user_attrs['retry_of']}")
-    if trial.user_attrs.get("interrupted"):
-        parts.append("interrupted")
-    if trial.number in retried_by:
-        parts.append(f"queued again as #{retried_by[trial.number]}")
-    if trial.state.name == "PRUNED" and trial.intermediate_values:
-        parts.append(f"pruned after evaluation {max(trial.intermediate_values)}")
-    if "error" in trial.user_attrs:
-        parts.append(trial.user_attrs["error"])
-    return "; ".join(parts)
-
-
-def _placeholder(ax_text: str):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 2.4))
-    ax.axis("off")
-    ax.text(0.5, 0.5, ax_text, ha="center", va="center", wrap=True)
-    return fig
-
-
-def _save_figure(fig, path: str) -> None:
-    import matplotlib.pyplot as plt
-
-    try:
-        fig.tight_layout()
-        atomic_save(lambda p: fig.savefig(p, format="png", dpi=110), path)
-    finally:
-        plt.close(fig)
-
-
-def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int | None = None) -> dict:
-    """Write the sweep's results into ``folder`` (atomically); returns their paths.
-
-    ``best_hyperparams.yml`` only once a trial has completed; the plots say so when they cannot be drawn.
-    """
-    import optuna
-    from optuna.trial import TrialState
-
-    os.makedirs(folder, exist_ok=True)
-    trials = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
-    retried_by = {t.user_attrs["retry_of"]: t.number for t in trials if "retry_of" in t.user_attrs}
-    complete = [t for t in trials if t.state == TrialState.COMPLETE]
-    names = sorted({name for t in trials for name in t.params})
-    paths = {}
-
-    # The table of trials.
-    header = ["number", "state", "value", "duration_s", "worker", *(f"params_{n}" for n in names), "note"]
-    rows = []
-    for t in trials:
-        duration = _duration(t)
-        rows.append([t.number, t.state.name, "" if t.value is None else repr(float(t.value)),
-                     "" if duration is None else f"{duration:.1f}", t.user_attrs.get("worker", ""),
-                     *(_cell(t.params[n]) if n in t.params else "" for n in names), _note(t, retried_by)])
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(rows)
-    paths["csv"] = os.path.join(folder, "trials.csv")
-    write_text(paths["csv"], buffer.getvalue())
-
-    ended, running = count_trials(trials)
-    counts = {s.name: sum(t.state == s for t in trials) for s in TrialState if any(t.state == s for t in trials)}
-    best = max(complete, key=lambda t: t.value) if complete else None
-    attrs = study.user_attrs
-    lines = [
-        f"# Sweep `{study.study_name}`",
-        "",
-        f"{algo.upper()} on `{env_id}`: objective = mean return (m, distance rolled) of the deterministic "
-        f"policy over {attrs.get('eval_episodes', eval_episodes)} evaluation episodes after "
-        f"{_steps(attrs.get('n_timesteps'))} env steps ({attrs.get('n_envs', '?')} envs); maximised.",
-        "",
-        f"Trials: {len(trials)} ({', '.join(f'{v} {k.lower()}' for k, v in counts.items()) or 'none'}); "
-        f"{ended} count towards the budget, {running} running.",
-        "",
-    ]
-    if best is not None:
-        lines += [f"Best: trial {best.number}, mean return {best.value:.4f} m "
-                  f"([best_hyperparams.yml](best_hyperparams.yml)).", ""]
-    else:
-        lines += ["No trial has completed yet.", ""]
-    lines += ["![optimisation history](history.png) ![parameter importances](importance.png)", "",
-              "| # | state | value (m) | duration (s) | parameters | note |", "| --- | --- | --- | --- | --- | --- |"]
-    for t in trials:
-        duration = _duration(t)
-        params = ", ".join(f"{k}={_short(v)}" for k, v in sorted(t.params.items()))
-        value = "" if t.value is None else f"{t.value:.4f}"
-        note = _note(t, retried_by).replace("|", "\\|")
-        lines.append(f"| {t.number} | {t.state.name} | {value} | {'' if duration is None else f'{duration:.1f}'} "
-                     f"| {params} | {note} |")
-    paths["md"] = os.path.join(folder, "trials.md")
-    write_text(paths["md"], "\n".join(lines) + "\n")
-
-    # The plots.
-    from optuna.visualization import matplotlib as ovm
-
-    verbosity = optuna.logging.get_verbosity()
-    optuna.logging.set_verbosity(max(verbosity, optuna.logging.ERROR))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            if complete:
-                fig = ovm.plot_optimization_history(study, target_name=TARGET_NAME).figure
-            else:
-                fig = _placeholder("Optimisation history: no trial has completed yet.")
-        except Exception as exc:  # noqa: BLE001 - a plot must not lose the rest of the results
-            fig = _placeholder(f"Optimisation history could not be drawn: {exc}")
-        paths["history"] = os.path.join(folder, "history.png")
-        _save_figure(fig, paths["history"])
-
-        varying = {n for n in names if len({repr(t.params.get(n)) for t in complete}) > 1}
-        if len(complete) < 2 or not varying:
-            fig = _placeholder(f"Parameter importances need at least 2 completed trials with different "
-                               f"parameters; the study has {len(complete)} completed.")
-        else:
-            try:
-                fig = ovm.plot_param_importances(study, target_name=TARGET_NAME).figure
-            except Exception as exc:  # noqa: BLE001
-                fig = _placeholder(f"Parameter importances could not be computed: {exc}")
-        paths["importance"] = os.path.join(folder, "importance.png")
-        _save_figure(fig, paths["importance"])
-    optuna.logging.set_verbosity(verbosity)
-
-    if best is not None:
-        entry = best.user_attrs.get("hyperparams")
-        if entry:
-            steps = entry.get("n_timesteps", attrs.get("n_timesteps"))
-            comment = (
-                f"# Best trial of the sweep {study.study_name}: trial {best.number}, mean return {best.value:.4f} m\n"
-                f"# ({attrs.get('eval_episodes', eval_episodes)} deterministic episodes after {int(steps):,} steps; "
-                f"{len(complete)} of {len(trials)} trials complete).\n"
-                f"# Paste into agents/hyperparams/{algo}.yml in place of its {env_id} entry.\n"
-            )
-            body = {_Key(env_id): {_Key(k): v for k, v in _file_entry(entry).items()}}
-            text = comment + yaml.dump(body, Dumper=_Dumper, sort_keys=False,
-                                       default_flow_style=None, width=1000)
-            paths["yml"] = os.path.join(folder, "best_hyperparams.yml")
-            write_text(paths["yml"], text)
-    return paths
-
-
-def _cell(value) -> str:
-    return value if isinstance(value, str) else repr(value)
-
-
-def _steps(value) -> str:
-    return f"{int(value):,}" if isinstance(value, (int, float)) else "?"
-
-
-def _short(value) -> str:
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
 # -- the sweep ------------------------------------------------------------------------------------------
 def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     """Run this worker's part of the sweep ``config`` describes, then write the results.
@@ -749,22 +412,22 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     """
     import optuna
 
-    from .training import _stop_signals
+    from .training import stop_signals
 
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.INFO if config.verbose > 0 else optuna.logging.WARNING)
     setup = _Setup(config, hyperparams_dir)
-    storage = _make_storage(setup.url)
+    storage = make_storage(setup.url)
     study = _open_study(setup, storage)
     _check_study(study, setup, log)
-    lock = _BudgetLock(setup.url, setup.study_name)
+    lock = BudgetLock(setup.url, setup.study_name)
     if not lock.shared:
         log("warning: workers on this storage do not share a lock; together they may run up to one trial "
             "more per worker than --n-trials")
     ended, running = count_trials(study.get_trials(deepcopy=False))
     if config.verbose > 0:
         log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {setup.n_timesteps:,} steps per "
-            f"trial, {setup.n_envs} envs) in {_masked(setup.url)}: {ended} of {config.n_trials} trials ended, "
+            f"trial, {setup.n_envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
             f"{running} running elsewhere", flush=True)
 
     errors: list = []
@@ -778,7 +441,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         signalled.set()
         setup.stop.set()
 
-    with _stop_signals(stop):
+    with stop_signals(stop):
         for t in threads:
             t.start()
         told = False
@@ -804,7 +467,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         best = None
     if unexpected:
         raise unexpected[0]
-    return {"study_name": setup.study_name, "storage": _masked(setup.url), "folder": setup.folder, "paths": paths,
+    return {"study_name": setup.study_name, "storage": masked_url(setup.url), "folder": setup.folder, "paths": paths,
             "best": best, "ended": ended, "n_trials": config.n_trials, "interrupted": interrupted}
 
 

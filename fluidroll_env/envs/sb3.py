@@ -17,40 +17,33 @@ native vector env (same-step autoreset) in SB3's form:
 
 Example:
     >>> from stable_baselines3 import PPO
-    >>> from fluidroll_env.sb3 import make_sb3_env
+    >>> from fluidroll_env.envs.sb3 import make_sb3_env
     >>> venv = make_sb3_env("FluidRoll-v0", num_envs=4, seed=0)
     >>> model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, seed=0)
 """
 
 from __future__ import annotations
 
-import inspect
-
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from . import fluidroll_spec
-from .env import validate_actions
-from .simulator import check_positive, parse_reset_options
+from ..physics.settings import RUNTIME_SETTABLE, EnvSettings
+from .core import parse_reset_options, validate_actions
+from .registry import fluidroll_spec
 from .vector import RESET_OPTIONS, FluidRollVectorEnv
 
 __all__ = ["FluidRollVecEnv", "make_sb3_env", "ENV_KWARGS"]
 
-ENV_KWARGS = tuple(
-    name for name in inspect.signature(FluidRollVectorEnv.__init__).parameters
-    if name not in ("self", "num_envs", "autoreset_mode")
-)
+ENV_KWARGS = ("max_episode_steps", "params", "task", "randomize", "render_mode", "settings",
+              *EnvSettings.field_names())
 """The env keyword arguments `FluidRollVecEnv` passes on to the vector env."""
 
 # Sub-env attributes that `get_attr` answers, and whether they are per sub-env.
-_SHARED_ATTRS = (
-    "render_mode", "dt", "max_torque", "ctrl_cost_weight", "reset_noise_scale", "task", "metadata",
-    "spec", "observation_space", "action_space", "max_episode_steps",
-)
+_SHARED_ATTRS = ("render_mode", "task", "settings", *EnvSettings.field_names(), "metadata", "spec",
+                 "observation_space", "action_space", "max_episode_steps")
 _PER_ENV_ATTRS = ("params", "state", "np_random")
-_SETTABLE_ATTRS = ("max_torque", "ctrl_cost_weight", "reset_noise_scale")
 
 
 def _spec_kwargs(env_id: str) -> tuple[dict, int | None, gym.envs.registration.EnvSpec]:
@@ -166,11 +159,15 @@ class FluidRollVecEnv(VecEnv):
 
     # -- sub-env access --------------------------------------------------------------------
     def _sub_env_attr(self, name: str, i: int):
-        sim = self.venv.sim
+        core = self.venv.core
         if name == "render_mode":
             return self.venv.render_mode
-        if name in ("dt", "max_torque", "ctrl_cost_weight", "reset_noise_scale", "task"):
-            return getattr(sim, name)
+        if name == "task":
+            return core.task
+        if name == "settings":
+            return core.settings
+        if name in EnvSettings.field_names():
+            return getattr(core.settings, name)
         if name == "metadata":
             return {**self.venv.metadata, "render_modes": ["human", "rgb_array"]}
         if name == "spec":
@@ -182,9 +179,9 @@ class FluidRollVecEnv(VecEnv):
         if name == "max_episode_steps":
             return self.venv.max_episode_steps
         if name == "params":
-            return sim.row_params[i]
+            return core.sim.row_params[i]
         if name == "state":
-            return sim.states[i].copy()
+            return core.sim.states[i].copy()
         if name == "np_random":
             return self.venv._rng(i)
         raise AttributeError(
@@ -196,13 +193,14 @@ class FluidRollVecEnv(VecEnv):
 
     def set_attr(self, attr_name: str, value, indices=None) -> None:
         targets = list(self._get_indices(indices))
-        if attr_name not in _SETTABLE_ATTRS:
+        if attr_name not in RUNTIME_SETTABLE:
             raise AttributeError(
-                f"cannot set {attr_name!r} on FluidRoll sub-envs; settable: {', '.join(_SETTABLE_ATTRS)}"
+                f"cannot set {attr_name!r} on FluidRoll sub-envs; settable: {', '.join(RUNTIME_SETTABLE)}"
             )
         if sorted(targets) != list(range(self.num_envs)):
             raise ValueError(f"{attr_name!r} is shared by all sub-envs; set it for all of them (indices=None)")
-        setattr(self.venv.sim, attr_name, check_positive(attr_name, value, allow_zero=attr_name != "max_torque"))
+        core = self.venv.core
+        core.settings = core.settings.replace(**{attr_name: value})
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
         targets = list(self._get_indices(indices))

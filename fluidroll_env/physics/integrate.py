@@ -29,62 +29,29 @@ import numpy as np
 from numba import njit
 
 from .dynamics import (
-    _JIT,
     GAMMA,
     GAMMA_DOT,
+    KERNEL_OPTIONS,
     ROD_POSITION,
     ROD_VELOCITY,
     STATE_SIZE,
     STROKE,
     THETA,
     THETA_DOT,
-    _as_batch,
+    as_batch,
     body_derivatives,
     body_derivatives_at,
     pressure_at_core,
 )
-from .params import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .settings import IntegratorSettings
 
-__all__ = ["IntegratorSettings", "advance", "advance_inplace", "METHODS", "stroke_reversal_time"]
+__all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time"]
 
-METHODS = {"auto": 0, "rk4": 1, "dopri5": 2}
-_RK4, _DOPRI5 = 1, 2
-
-
-class IntegratorSettings:
-    """How the body's ODE is integrated inside a control step.
-
-    Attributes:
-        method: ``"auto"``, ``"rk4"`` or ``"dopri5"`` (see the module docstring).
-        h_max: largest RK4 substep (s).
-        rtol, atol: relative and absolute error tolerances of ``"dopri5"`` (per state, rad or rad/s).
-    """
-
-    __slots__ = ("method", "code", "h_max", "rtol", "atol")
-
-    def __init__(self, method: str = "auto", h_max: float = 2.5e-3, rtol: float = 1e-10, atol: float = 1e-10):
-        if method not in METHODS:
-            raise ValueError(f"integrator method must be one of {sorted(METHODS)}, got {method!r}")
-        for name, value in (("h_max", h_max), ("rtol", rtol), ("atol", atol)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"integrator {name} must be a finite number > 0, got {value!r}")
-        self.method = method
-        self.code = METHODS[method]
-        self.h_max = float(h_max)
-        self.rtol = float(rtol)
-        self.atol = float(atol)
-
-    def __reduce__(self):
-        return (IntegratorSettings, (self.method, self.h_max, self.rtol, self.atol))
-
-    def __repr__(self) -> str:
-        return f"IntegratorSettings(method={self.method!r}, h_max={self.h_max}, rtol={self.rtol}, atol={self.atol})"
+_RK4, _DOPRI5 = 1, 2  # method codes of `IntegratorSettings.code` (0 is "auto")
 
 
-DEFAULT_SETTINGS = IntegratorSettings()
-
-
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def stroke_reversal_time(rod_position, rod_velocity, stroke, accel, stroke_length):
     """Time (s) until the rod reaches the end it is heading for; ``inf`` if it never does.
 
@@ -102,13 +69,13 @@ def stroke_reversal_time(rod_position, rod_velocity, stroke, accel, stroke_lengt
     return 2.0 * dist / denom
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _sector(phi):
     """Index of the pipe revolution the core is in; it changes when the core passes the top."""
     return math.floor((phi + math.pi) / (2.0 * math.pi))
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _rk4_segment(th, thd, ga, gad, v0, dv, torque, stroke, duration, h_max, p):
     """Integrate the body state (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
 
@@ -167,7 +134,7 @@ _A = (
 _E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0)
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _f(y, v, stroke, torque, p, out):
     a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, p)
     out[0] = y[1]
@@ -176,7 +143,7 @@ def _f(y, v, stroke, torque, p, out):
     out[3] = b
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _scaled_rms(e, y0, y1, rtol, atol):
     acc = 0.0
     for i in range(4):
@@ -185,7 +152,7 @@ def _scaled_rms(e, y0, y1, rtol, atol):
     return math.sqrt(acc / 4.0)
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
     """Integrate ``y`` over ``duration`` (s) with adaptive Dormand–Prince 5(4); returns top passes."""
     k = np.empty((7, 4))
@@ -270,7 +237,7 @@ MAX_SEGMENTS = 1_000_000
 that needs more (a stroke of atoms, a rod of no mass) fails rather than end short of ``dt``."""
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     """Advance one robot's state (length-7 array, in place) by ``dt`` seconds at constant ``torque``.
 
@@ -325,7 +292,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     return passes
 
 
-@njit(**_JIT)
+@njit(**KERNEL_OPTIONS)
 def _advance_rows(states, torques, p, passes, dt, method, h_max, rtol, atol):
     for i in range(states.shape[0]):
         passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
@@ -380,27 +347,29 @@ def run_rows(kernel, rows: tuple, scalars: tuple, parallel: bool | None = None) 
         future.result()
 
 
-def advance_inplace(states, torques, dt, param_matrix, passes, settings=DEFAULT_SETTINGS, parallel=None):
+def advance_inplace(states, torques, dt, param_matrix, passes, settings: IntegratorSettings | None = None,
+                    parallel=None):
     """Advance a batch of states in place by ``dt`` s.
 
     Args:
         states: (N, 7) C-contiguous float64 array, updated in place.
         torques: (N,) float64 motor torques (N·m), held over the step.
         dt: control step (s).
-        param_matrix: (N, K) float64 kernel parameters (see `dynamics.params_matrix`).
+        param_matrix: (N, K) float64 kernel parameters (see `kernel_parameters.params_matrix`).
         passes: (N,) int64 array that receives the number of top passes per robot, or −1 where
             the integration failed (that robot's state is then unchanged).
-        settings: the `IntegratorSettings`.
+        settings: the `IntegratorSettings` (None: the defaults).
         parallel: split the batch over one thread per core (True) or not (False); by default
             only for N ≥ `PARALLEL_THRESHOLD` on a machine with several cores.
     """
+    settings = settings or IntegratorSettings()
     run_rows(
         _advance_rows, (states, torques, param_matrix, passes),
         (dt, settings.code, settings.h_max, settings.rtol, settings.atol), parallel,
     )
 
 
-def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SETTINGS):
+def advance(state, torque, dt, params, settings: IntegratorSettings | None = None):
     """Pure form of `advance_inplace`: the state after ``dt`` seconds of constant ``torque``.
 
     Args:
@@ -414,7 +383,7 @@ def advance(state, torque, dt, params, settings: IntegratorSettings = DEFAULT_SE
         passed over the top of the pipe (−1 where the integration failed and the state was kept).
     """
     single = np.ndim(state) == 1
-    states, torques, p = _as_batch(state, torque, params)
+    states, torques, p = as_batch(state, torque, params)
     states = states.copy()
     passes = np.zeros(states.shape[0], dtype=np.int64)
     advance_inplace(states, torques, float(dt), np.ascontiguousarray(p), passes, settings)

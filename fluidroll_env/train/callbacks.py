@@ -7,7 +7,7 @@ import os
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from .atomic import atomic_save, atomic_write
+from ..util.atomic import atomic_save, atomic_write
 
 __all__ = ["ProgressBar", "Diagnostics", "PeriodicEvaluation", "CheckpointSaver"]
 

@@ -9,9 +9,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import validate_actions
-from .integrate import DEFAULT_SETTINGS
-from .simulator import FluidRollSimulator, parse_reset_options
+from ..physics.settings import EnvSettings
+from .core import FluidRollCore, parse_reset_options, validate_actions
+from .registry import episode_steps
 from .tasks import Task
 
 __all__ = ["FluidRollVectorEnv", "RESET_OPTIONS"]
@@ -23,8 +23,8 @@ RESET_OPTIONS = ("reset_mask", "state")
 class FluidRollVectorEnv(VectorEnv):
     """A native vector env of FluidRoll: all sub-envs advance in one batched kernel call.
 
-    It takes the single env's keyword arguments (``params``, ``dt``, ``max_torque``,
-    ``ctrl_cost_weight``, ``reset_noise_scale``, ``render_mode``, ``task``, ``randomize``) plus:
+    It takes the single env's arguments (``params``, ``task``, ``randomize``, ``render_mode``, and
+    the `EnvSettings` as keyword arguments or ``settings=``) plus:
 
     Args:
         num_envs: number of sub-environments N.
@@ -65,29 +65,17 @@ class FluidRollVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         params=None,
-        dt: float = 0.02,
-        max_torque: float = 0.4e-3,
-        ctrl_cost_weight: float = 0.0,
-        reset_noise_scale: float = 0.05,
-        render_mode: str | None = None,
         task: Task | str | None = None,
         randomize=None,
-        integrator=DEFAULT_SETTINGS,
+        render_mode: str | None = None,
+        settings: EnvSettings | None = None,
+        **setting_kwargs,
     ):
-        self.sim = FluidRollSimulator(
-            num_envs,
-            params=params,
-            task=task,
-            randomize=randomize,
-            dt=dt,
-            max_torque=max_torque,
-            ctrl_cost_weight=ctrl_cost_weight,
-            reset_noise_scale=reset_noise_scale,
-            integrator=integrator,
-        )
-        self.num_envs = self.sim.num_robots
+        self.core = FluidRollCore(num_envs, params=params, task=task, randomize=randomize,
+                                  settings=EnvSettings.from_kwargs(settings, **setting_kwargs))
+        self.num_envs = self.core.num_robots
         if max_episode_steps is None:
-            max_episode_steps = int(round(self.sim.task.episode_seconds / self.sim.dt))
+            max_episode_steps = episode_steps(self.core.task, self.core.settings.dt)
         if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or (
             max_episode_steps < 1
         ):
@@ -103,19 +91,20 @@ class FluidRollVectorEnv(VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode, "render_fps": 1.0 / self.sim.dt}
+        fps = 1.0 / self.core.settings.dt
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode, "render_fps": fps}
 
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = spaces.Box(
-            self.sim.observation_low, self.sim.observation_high, dtype=np.float32
+            self.core.observation_low, self.core.observation_high, dtype=np.float32
         )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
 
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._term_names = self.sim.task.terms
+        self._term_names = self.core.task.terms
         self._renderers = None
 
     # -- seeding and reset -------------------------------------------------------------
@@ -153,17 +142,17 @@ class FluidRollVectorEnv(VectorEnv):
         for i in np.flatnonzero(mask):
             if seeds[i] is not None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            self.sim.reset_row(int(i), self._rng(int(i)), options or None)
+            self.core.reset_row(int(i), self._rng(int(i)), options or None)
         self._steps[mask] = 0
         self._autoreset[mask] = False
         zero_terms = {name: np.zeros(self.num_envs) for name in self._term_names}
-        infos = self._vector_info(self.sim.infos(), zero_terms, np.zeros(self.num_envs, dtype=bool), mask)
-        return self.sim.observations(), infos
+        infos = self._vector_info(self.core.infos(), zero_terms, np.zeros(self.num_envs, dtype=bool), mask)
+        return self.core.observations(), infos
 
     # -- step --------------------------------------------------------------------------
     def step(self, actions):
         a = validate_actions(actions, self.num_envs)
-        rewards, terminated, terms, failed = self.sim.step(a)
+        rewards, terminated, terms, failed = self.core.step(a)
         self._steps += 1
         truncated = (self._steps >= self.max_episode_steps) | failed
         terminated = np.asarray(terminated, dtype=bool)
@@ -171,32 +160,32 @@ class FluidRollVectorEnv(VectorEnv):
             resetting = self._autoreset
             if resetting.any():
                 for i in np.flatnonzero(resetting):
-                    self.sim.reset_row(int(i), self._rng(int(i)))
+                    self.core.reset_row(int(i), self._rng(int(i)))
                 self._steps[resetting] = 0
                 rewards = np.where(resetting, 0.0, rewards)
                 terminated = terminated & ~resetting
                 truncated = truncated & ~resetting
                 failed = failed & ~resetting
                 terms = {k: np.where(resetting, 0.0, v) for k, v in terms.items()}
-            observations = self.sim.observations()
-            infos = self._vector_info(self.sim.infos(), terms, failed)
+            observations = self.core.observations()
+            infos = self._vector_info(self.core.infos(), terms, failed)
             self._autoreset = terminated | truncated
         else:  # same-step autoreset
             done = terminated | truncated
-            observations = self.sim.observations()
+            observations = self.core.observations()
             if not done.any():
-                infos = self._vector_info(self.sim.infos(), terms, failed)
+                infos = self._vector_info(self.core.infos(), terms, failed)
             else:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = observations[i]
-                final_info = self._vector_info(self.sim.infos(), terms, failed, done)
+                final_info = self._vector_info(self.core.infos(), terms, failed, done)
                 for i in np.flatnonzero(done):
-                    self.sim.reset_row(int(i), self._rng(int(i)))
+                    self.core.reset_row(int(i), self._rng(int(i)))
                 self._steps[done] = 0
-                observations = self.sim.observations()
+                observations = self.core.observations()
                 zero = {k: np.where(done, 0.0, v) for k, v in terms.items()}
-                infos = self._vector_info(self.sim.infos(), zero, failed & ~done)
+                infos = self._vector_info(self.core.infos(), zero, failed & ~done)
                 infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
                 infos["final_info"], infos["_final_info"] = final_info, done.copy()
         return observations, np.asarray(rewards, dtype=np.float64), terminated, truncated, infos
@@ -218,7 +207,7 @@ class FluidRollVectorEnv(VectorEnv):
             from .render import Renderer
 
             self._renderers = Renderer("rgb_array", self.metadata["render_fps"])
-        return tuple(self._renderers.draw(self.sim, i) for i in range(self.num_envs))
+        return tuple(self._renderers.draw(self.core, i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         if self._renderers is not None:

@@ -46,19 +46,20 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from .atomic import atomic_save, write_json, write_text
+from ..util.atomic import atomic_save, write_json, write_text
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
-    "continue_command", "check_model_file",
+    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized",
 ]
 
 EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` so that they differ from training."""
 
 
-def _algos() -> dict:
+def algorithm_classes() -> dict:
+    """The SB3 classes of the algorithms `train` trains, by name (imports Stable-Baselines3)."""
     from stable_baselines3 import A2C, PPO, SAC, TD3
 
     return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
@@ -186,7 +187,7 @@ def check_model_file(algo: str, path: str) -> None:
     """
     import zipfile
 
-    from .controllers import detect_algorithm
+    from ..control.agents import detect_algorithm
 
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{path} is not a Stable-Baselines3 model (not a zip archive; truncated or foreign?)")
@@ -199,7 +200,7 @@ def load_model(algo: str, path: str, **kwargs):
     """Load an SB3 model, turning a truncated or foreign file into a one-line ``ValueError``."""
     check_model_file(algo, path)
     try:
-        return _algos()[algo].load(path, **kwargs)
+        return algorithm_classes()[algo].load(path, **kwargs)
     except Exception as exc:  # noqa: BLE001 - whatever a damaged file makes SB3 raise
         raise ValueError(f"{path} cannot be loaded as a {algo.upper()} model: {_reason(exc)}") from None
 
@@ -218,7 +219,7 @@ def _raise_keyboard_interrupt(signum, frame):
 
 
 @contextlib.contextmanager
-def _stop_signals(handler=_raise_keyboard_interrupt):
+def stop_signals(handler=_raise_keyboard_interrupt):
     """Within the block, SIGINT and SIGTERM call ``handler`` (by default: raise KeyboardInterrupt).
 
     SIGINT gets its handler even where the process started with it ignored (a background job
@@ -303,7 +304,7 @@ def continue_command(config: TrainConfig, model_path: str, n_timesteps: int, scr
 
 def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict):
     """The training and evaluation envs; bad env keyword arguments raise a one-line ``ValueError``."""
-    from .sb3 import make_sb3_env
+    from ..envs.sb3 import make_sb3_env
 
     try:
         venv = make_sb3_env(config.env, num_envs=n_envs, seed=config.seed, monitor=False, **env_kwargs)
@@ -334,7 +335,7 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
     SIGINT and SIGTERM raise KeyboardInterrupt throughout: during training it saves the run
     and returns (``interrupted`` True); before training it propagates, leaving no run folder.
     """
-    with _stop_signals():
+    with stop_signals():
         return _train(config, hyperparams_dir, argv)
 
 
@@ -342,7 +343,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from . import fluidroll_spec
+    from ..envs.registry import fluidroll_spec
 
     if config.algo not in ALGOS:
         raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
@@ -381,7 +382,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
                           info_keywords=("x", "circulations"))
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
 
-        cls = _algos()[config.algo]
+        cls = algorithm_classes()[config.algo]
         tensorboard = config.tensorboard_log or None
         if continuing:
             folder = os.path.dirname(path)
@@ -421,7 +422,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     except KeyboardInterrupt:
         interrupted = True
     # From here on the run is saved and reported to the end: further signals are ignored.
-    with _stop_signals(signal.SIG_IGN):
+    with stop_signals(signal.SIG_IGN):
         for cb in callbacks:
             if hasattr(cb, "close"):
                 cb.close()

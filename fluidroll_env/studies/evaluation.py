@@ -1,6 +1,6 @@
 """Benchmarking controllers on FluidRoll: the same seeded episodes for every controller.
 
-`evaluate` runs each controller (a spec of `fluidroll_env.controllers.make_controller`) on
+`evaluate` runs each controller (a spec of `fluidroll_env.control.make_controller`) on
 the episodes ``env.reset(seed=seed + j)``, j = 0 … episodes − 1, computes named per-episode
 metrics, and writes into ``out``:
 
@@ -40,29 +40,26 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
     }
 
 Metrics are named functions of an episode's `Trajectory`: `COMMON_METRICS` for every task
-plus `TASK_METRICS[task name]`. The distance task adds the distance rolled, the passes of the
-core over the top and the largest |φ|; another task registers its own tuple there.
+plus the task's own ``Task.metrics``, defined in the task's file (the distance task adds the
+distance rolled, the passes of the core over the top and the largest |φ|). The tables and
+figures are written by `fluidroll_env.studies.report`.
 """
 
 from __future__ import annotations
 
-import csv
 import datetime
 import inspect
-import io
-import math
 import os
 import platform
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .atomic import atomic_write, write_json, write_text
-from .controllers import (
+from ..control import (
     BestConstantTorque,
     ConstantTorque,
     Controller,
@@ -75,80 +72,28 @@ from .controllers import (
     make_controller,
     resolve_agent,
 )
-from .progress import progress_bar
-from .rollout import Trajectory, run_episode
+from ..control.rollout import Trajectory, run_episode
+from ..envs.tasks import COMMON_METRICS, Metric
+from ..util.progress import progress_bar
+from .report import finite, jsonable, markdown_table, write_outputs
 
 __all__ = [
-    "SCHEMA", "Metric", "COMMON_METRICS", "TASK_METRICS", "metrics_for", "evaluate", "evaluate_controller",
+    "SCHEMA", "Metric", "COMMON_METRICS", "metrics_for", "evaluate", "evaluate_controller",
     "markdown_table", "write_outputs", "benchmark_run", "parse_env_kwargs", "ControllerRun",
 ]
 
 SCHEMA = "fluidroll-evaluation/1"
 
 
-@dataclass(frozen=True)
-class Metric:
-    """A named per-episode figure of merit: ``compute(trajectory)`` → float, in ``unit``."""
-
-    key: str
-    label: str
-    unit: str
-    description: str
-    compute: Callable[[Trajectory], float]
-
-    def info(self) -> dict:
-        return {"label": self.label, "unit": self.unit, "description": self.description}
-
-
-def _wrap(angle):
-    """Angles wrapped to [−π, π) (rad)."""
-    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
-
-
-COMMON_METRICS = (
-    Metric("return", "return", "", "sum of the episode's rewards", lambda tr: tr.episode_return),
-    Metric("mean_abs_torque_mNm", "mean |T_m|", "mN·m", "mean over the steps of the absolute motor torque",
-           lambda tr: float(np.mean(np.abs(tr["motor_torque"][1:]))) * 1e3 if len(tr.rewards) else 0.0),
-)
-"""Metrics of every task."""
-
-TASK_METRICS: dict[str, tuple[Metric, ...]] = {
-    "distance": (
-        Metric("distance_m", "distance", "m", "forward displacement x(T) − x(0) = R (θ(T) − θ(0))",
-               lambda tr: float(tr["x"][-1] - tr["x"][0])),
-        Metric("circulations", "circulations", "passes", "passes of the core over the top of the pipe",
-               lambda tr: float(tr["circulations"][-1] - tr["circulations"][0])),
-        Metric("max_abs_phi_rad", "max |φ|", "rad", "largest |φ| of the core's absolute angle wrapped to [−π, π]",
-               lambda tr: float(np.max(np.abs(_wrap(tr.phi))))),
-    ),
-    "speed": (
-        Metric("rms_speed_error", "RMS speed error", "m/s", "root mean square of v − v* over the episode's steps",
-               lambda tr: float(np.sqrt(np.mean(tr["speed_error"][1:] ** 2)))),
-        Metric("mean_abs_speed_error", "mean |v − v*|", "m/s", "mean absolute speed error over the steps",
-               lambda tr: float(np.mean(np.abs(tr["speed_error"][1:])))),
-    ),
-    "goal": (
-        Metric("success", "success rate", "", "1 if the carrier settled at the goal for the hold time, else 0",
-               lambda tr: float(tr["success"][-1])),
-        Metric("final_distance_to_goal", "final |x* − x|", "m", "distance to the goal at the episode's end",
-               lambda tr: float(abs(tr["distance_to_goal"][-1]))),
-        Metric("time_to_settle", "time to settle", "s",
-               "time at which the hold was complete (the episode's length if it never was)",
-               lambda tr: float(tr["time"][-1])),
-    ),
-}
-"""Metrics added by each task, by task name."""
-
-
 def metrics_for(env) -> tuple[Metric, ...]:
-    """The metrics of ``env``'s task (the common ones for an env without a known task)."""
+    """The metrics of ``env``'s task: `COMMON_METRICS`, then the task's own (``Task.metrics``)."""
     task = getattr(env.unwrapped, "task", None)
-    return COMMON_METRICS + TASK_METRICS.get(getattr(task, "name", None), ())
+    return COMMON_METRICS + tuple(getattr(task, "metrics", ()))
 
 
 def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
     """``["k:v", ...]`` → dict, values as Python literals (bare words as strings), as ``train.py`` reads them."""
-    from .hyperparams import parse_key_values
+    from ..train.hyperparams import parse_key_values
 
     return parse_key_values(list(pairs or []), "--env-kwargs")
 
@@ -210,35 +155,11 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
     return ControllerRun(spec or controller.name, controller, values, kept, prepare_seconds, seconds)
 
 
-def _finite(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _jsonable(obj):
-    """``obj`` with numpy scalars and arrays as Python values, non-finite floats as None, the rest as repr."""
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return _finite(obj)
-    if obj is None or isinstance(obj, str):
-        return obj
-    return repr(obj)
-
-
 def _summary(values: Sequence[float]) -> dict:
     a = np.asarray(values, dtype=float)
     if a.size == 0:
         return {"mean": None, "std": None, "min": None, "max": None}
-    return {"mean": _finite(a.mean()), "std": _finite(a.std()), "min": _finite(a.min()), "max": _finite(a.max())}
+    return {"mean": finite(a.mean()), "std": finite(a.std()), "min": finite(a.min()), "max": finite(a.max())}
 
 
 def _unique_names(controllers: list[Controller]) -> None:
@@ -293,7 +214,8 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         raise ValueError(f"cannot make env {env_id!r}: {exc} "
                          f"Registered FluidRoll ids: {', '.join(fluidroll_env.fluidroll_ids())}") from None
     except TypeError as exc:
-        valid = [name for name in inspect.signature(fluidroll_env.FluidRollEnv).parameters]
+        valid = [*(n for n in inspect.signature(fluidroll_env.FluidRollEnv).parameters if n != "setting_kwargs"),
+                 *fluidroll_env.EnvSettings.field_names()]
         raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}; "
                          f"FluidRoll envs take {', '.join(valid)}") from None
     seeds = [int(seed) + j for j in range(episodes)]
@@ -329,7 +251,7 @@ def _references(env, runs: list[ControllerRun], seeds, scan: bool) -> dict:
                                   "source": "evaluated", "controller": run.controller.name}
         if refs["optimal"] is None and isinstance(run.controller, TrajectoryOptimizer):
             refs["optimal"] = {"mean_return": mean, "source": "evaluated", "controller": run.controller.name}
-    if refs["const:best"] is None and scan and hasattr(env.unwrapped, "sim"):
+    if refs["const:best"] is None and scan and hasattr(env.unwrapped, "core"):
         result = best_constant_torque(env, seeds)
         refs["const:best"] = {"mean_return": result.mean_return, "torque_mNm": result.torque * 1e3, "source": "scan"}
     return refs
@@ -339,7 +261,7 @@ def _ratio(mean: float, ref: dict | None):
     """``mean`` over the reference's mean return; None without a reference or if that is not positive."""
     if ref is None or not ref["mean_return"] > 0:
         return None
-    return _finite(mean / ref["mean_return"])
+    return finite(mean / ref["mean_return"])
 
 
 def _versions() -> dict:
@@ -372,7 +294,7 @@ def _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, 
                         "per_episode": total / max(len(run.episode_seconds), 1)},
             "episodes": run.episodes,
         })
-    return _jsonable({
+    return jsonable({
         "schema": SCHEMA,
         "env_id": env_id,
         "env_kwargs": env_kwargs,
@@ -387,182 +309,6 @@ def _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, 
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "versions": _versions(),
     })
-
-
-# -- reports -----------------------------------------------------------------------------------------
-
-
-def _fmt(x, digits: int = 3) -> str:
-    return "–" if x is None else f"{x:.{digits}f}"
-
-
-def markdown_table(results: dict) -> str:
-    """The results as a Markdown table: one row per controller.
-
-    Columns: mean ± std return, then for the distance task the mean distance (m), the ratios
-    of the mean return to ``const:best`` and to ``optimal`` (– where that reference is
-    absent), the mean passes over the top per episode, the mean |T_m| (mN·m), and for other
-    tasks the mean of each of the task's own metrics.
-    """
-    metrics = results["metrics"]
-    shown = {"return", "distance_m", "circulations", "mean_abs_torque_mNm", "max_abs_phi_rad"}
-    extra = [k for k in metrics if k not in shown]
-    head = ["controller", "return (mean ± std)"]
-    if "distance_m" in metrics:
-        head.append("distance (m)")
-    head += ["× const:best", "× optimal"]
-    if "circulations" in metrics:
-        head.append("circulations / episode")
-    head.append("mean \\|T_m\\| (mN·m)")
-    for key in extra:
-        unit = metrics[key]["unit"]
-        head.append(metrics[key]["label"].replace("|", "\\|") + (f" ({unit})" if unit else ""))
-    rows = []
-    for c in results["controllers"]:
-        s = c["summary"]
-        row = [c["name"].replace("|", "\\|"), f"{_fmt(s['return']['mean'], 4)} ± {_fmt(s['return']['std'], 4)}"]
-        if "distance_m" in metrics:
-            row.append(_fmt(s["distance_m"]["mean"], 4))
-        row += [_fmt(c["ratio_to_const_best"]), _fmt(c["ratio_to_optimal"])]
-        if "circulations" in metrics:
-            row.append(_fmt(s["circulations"]["mean"], 2))
-        row.append(_fmt(s["mean_abs_torque_mNm"]["mean"], 4))
-        row += [_fmt(s[key]["mean"], 4) for key in extra]
-        rows.append(row)
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    refs = results["references"]
-    notes = [f"{results['env_id']}, {results['episodes']} episodes, seeds {results['seeds'][0]}–{results['seeds'][-1]}"]
-    if refs.get("const:best"):
-        notes.append(f"const:best = {refs['const:best']['torque_mNm']:.6f} mN·m ({refs['const:best']['source']})")
-    return "\n".join(lines) + "\n\n" + "; ".join(notes) + ".\n"
-
-
-def _csv_text(header: list[str], rows: list[list]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows([["" if v is None else v for v in row] for row in rows])
-    return buf.getvalue()
-
-
-def write_outputs(results: dict, runs: Sequence[ControllerRun] | None, out: str, *, plots: bool = True) -> dict:
-    """Write ``results.json``, ``results.csv``, ``episodes.csv``, ``table.md`` and (with ``plots``
-    and ``runs``) ``trajectories.png`` and ``returns.png`` into ``out``, each atomically; returns the paths."""
-    os.makedirs(out, exist_ok=True)
-    paths = {name: os.path.join(out, name) for name in ("results.json", "results.csv", "episodes.csv", "table.md")}
-    write_json(paths["results.json"], results, allow_nan=False)
-    keys = list(results["metrics"])
-    header = ["controller", "spec", "kind", "episodes"]
-    for k in keys:
-        header += [f"{k}_mean", f"{k}_std"]
-    header += ["ratio_to_const_best", "ratio_to_optimal", "seconds_per_episode"]
-    rows = []
-    for c in results["controllers"]:
-        row = [c["name"], c["spec"], c["kind"], results["episodes"]]
-        for k in keys:
-            row += [c["summary"][k]["mean"], c["summary"][k]["std"]]
-        row += [c["ratio_to_const_best"], c["ratio_to_optimal"], c["seconds"]["per_episode"]]
-        rows.append(row)
-    write_text(paths["results.csv"], _csv_text(header, rows))
-    rows = [[c["name"], j, s, *(c["episodes"][k][j] for k in keys)]
-            for c in results["controllers"] for j, s in enumerate(results["seeds"])]
-    write_text(paths["episodes.csv"], _csv_text(["controller", "episode", "seed", *keys], rows))
-    write_text(paths["table.md"], markdown_table(results))
-    if plots:
-        paths["returns.png"] = os.path.join(out, "returns.png")
-        _save_figure(_returns_figure(results), paths["returns.png"])
-        if runs and all(r.trajectory is not None for r in runs):
-            paths["trajectories.png"] = os.path.join(out, "trajectories.png")
-            _save_figure(_trajectory_figure(results, runs), paths["trajectories.png"])
-    return paths
-
-
-# -- figures -------------------------------------------------------------------------------------------
-
-
-def _figure(**kwargs):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(**kwargs)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save_figure(fig, path: str) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    with atomic_write(path, "wb") as f:
-        f.write(buf.getvalue())
-
-
-def _colors(n: int):
-    import matplotlib
-
-    cmap = matplotlib.colormaps["tab10"]
-    return [cmap(i % 10) for i in range(n)]
-
-
-def _wrapped_for_plot(t: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """φ wrapped to [−π, π) with a break (NaN) wherever it jumps across ±π."""
-    w = _wrap(phi)
-    jumps = np.flatnonzero(np.abs(np.diff(w)) > math.pi)
-    return np.insert(t.astype(float), jumps + 1, np.nan), np.insert(w, jumps + 1, np.nan)
-
-
-def _trajectory_figure(results: dict, runs: Sequence[ControllerRun]):
-    fig = _figure(figsize=(10, 9.5), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    for run, color in zip(runs, _colors(len(runs))):
-        tr = run.trajectory
-        t = tr["time"]
-        label = run.controller.name
-        axes[0].plot(t, tr["x"], color=color, lw=1.4, label=label)
-        axes[1].plot(t, tr["theta_dot"], color=color, lw=1.4)
-        axes[2].plot(*_wrapped_for_plot(t, tr.phi), color=color, lw=1.2)
-        axes[3].step(t, tr["motor_torque"] * 1e3, where="pre", color=color, lw=1.2)
-    axes[2].axhspan(math.pi / 2, math.pi, color="0.9", lw=0)
-    axes[2].axhspan(-math.pi, -math.pi / 2, color="0.9", lw=0)
-    axes[2].set_ylim(-math.pi, math.pi)
-    axes[2].set_yticks([-math.pi, -math.pi / 2, 0, math.pi / 2, math.pi], ["−π", "−π/2", "0", "π/2", "π"])
-    for ax, title, unit in zip(axes, ("carrier displacement x = Rθ", "carrier rate θ̇",
-                                      "core's absolute angle φ = θ + γ, wrapped (grey: upper hemisphere)",
-                                      "motor torque T_m"), ("x (m)", "θ̇ (rad/s)", "φ (rad)", "T_m (mN·m)")):
-        ax.set_title(title, fontsize=10, loc="left")
-        ax.set_ylabel(unit)
-        ax.grid(alpha=0.3)
-    axes[3].axhline(0.0, color="0.4", lw=0.6)
-    axes[3].set_xlabel("time t (s)")
-    axes[3].set_xlim(0.0, max(float(r.trajectory["time"][-1]) for r in runs))
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center", fontsize=9, title="controller")
-    j = results["plot_episode"]
-    fig.suptitle(f"{results['env_id']}: episode {j} (seed {results['seeds'][j]})")
-    return fig
-
-
-def _returns_figure(results: dict):
-    cs = results["controllers"]
-    fig = _figure(figsize=(max(6.0, 1.1 * len(cs) + 2.5), 4.8), layout="constrained")
-    ax = fig.subplots()
-    means = [c["summary"]["return"]["mean"] or 0.0 for c in cs]
-    stds = [c["summary"]["return"]["std"] or 0.0 for c in cs]
-    x = np.arange(len(cs))
-    ax.bar(x, means, yerr=stds, capsize=4, color=_colors(len(cs)), edgecolor="0.2", lw=0.6)
-    for xi, m in zip(x, means):
-        ax.annotate(f"{m:.3f}", (xi, m), textcoords="offset points", xytext=(0, 4), ha="center", fontsize=8)
-    for key, style in (("const:best", "--"), ("optimal", ":")):
-        ref = results["references"].get(key)
-        if ref:
-            ax.axhline(ref["mean_return"], color="0.3", lw=0.9, ls=style, label=f"{key}: {ref['mean_return']:.3f}")
-    if any(results["references"].values()):
-        ax.legend(fontsize=8, loc="lower right")
-    ax.set_xticks(x, [c["name"] for c in cs], rotation=20, ha="right", fontsize=8)
-    unit = results["metrics"]["return"]["unit"] or ("m" if results.get("task") == "distance" else "")
-    ax.set_ylabel(f"return{f' ({unit})' if unit else ''}: mean ± std")
-    ax.grid(alpha=0.3, axis="y")
-    ax.set_title(f"{results['env_id']}: {results['episodes']} episodes, seeds from {results['seeds'][0]}", fontsize=10)
-    return fig
 
 
 # -- after training ---------------------------------------------------------------------------------

@@ -1,10 +1,11 @@
 """Keep numba's on-disk cache of the compiled kernels in step with their sources.
 
 numba checks a cached function against the source file that defines it, but not
-against the files of the functions it inlines: after an edit of ``dynamics.py``
-the kernels of ``integrate.py`` and ``simulator.py`` would load stale machine
-code from ``__pycache__``. `refresh` keeps a hash of every kernel source beside
-the cache and empties the cache when the hash changes.
+against the files of the functions it inlines, nor the module constants it freezes:
+after an edit of ``physics/dynamics.py`` the kernels of ``integrate.py`` and
+``simulator.py`` would load stale machine code from ``__pycache__``. `refresh` keeps a
+hash of every kernel source beside the cache and empties the cache when
+the hash changes.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import glob
 import hashlib
 import os
 
-KERNEL_SOURCES = ("params.py", "dynamics.py", "integrate.py", "simulator.py")
+KERNEL_SOURCES = ("kernel_parameters.py", "dynamics.py", "integrate.py", "simulator.py", "observation.py")
+"""The files that define compiled kernels or the constants they read, in this folder."""
 STAMP_NAME = "kernels.sha256"
 
 
@@ -28,7 +30,7 @@ def sources_hash(package_dir: str) -> str:
 
 
 def refresh(package_dir: str | None = None) -> bool:
-    """Empty the kernel cache if the sources changed since it was written; True if it did."""
+    """Empty the kernel cache of ``package_dir`` (default: this folder) if the sources changed; True if it did."""
     package_dir = package_dir or os.path.dirname(os.path.abspath(__file__))
     cache_dir = os.path.join(package_dir, "__pycache__")
     stamp_path = os.path.join(cache_dir, STAMP_NAME)

@@ -1,0 +1,191 @@
+"""Trained Stable-Baselines3 agents as controllers: model files, run folders, and the agent itself.
+
+`detect_algorithm` tells which algorithm saved a model file; `resolve_agent` finds the model
+of a ``train.py`` run folder (rl-baselines3-zoo's layout); `SB3Agent` acts with it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+import zipfile
+
+import numpy as np
+
+from .base import Controller
+
+__all__ = ["SB3_ALGOS", "detect_algorithm", "read_zoo_yaml", "resolve_agent", "SB3Agent"]
+
+
+SB3_ALGOS = {
+    "a2c": ("stable_baselines3", "A2C"), "ddpg": ("stable_baselines3", "DDPG"), "dqn": ("stable_baselines3", "DQN"),
+    "ppo": ("stable_baselines3", "PPO"), "sac": ("stable_baselines3", "SAC"), "td3": ("stable_baselines3", "TD3"),
+    "ars": ("sb3_contrib", "ARS"), "crossq": ("sb3_contrib", "CrossQ"), "qrdqn": ("sb3_contrib", "QRDQN"),
+    "tqc": ("sb3_contrib", "TQC"), "trpo": ("sb3_contrib", "TRPO"),
+}
+"""Algorithms an agent file may come from: name → (package, class)."""
+
+
+def detect_algorithm(path: str) -> str:
+    """The algorithm (a key of `SB3_ALGOS`) that saved the SB3 model ``path``, read from its ``data``.
+
+    The policy's module names it (``stable_baselines3.sac.policies`` → sac); for the shared
+    actor-critic policy the saved hyper-parameters decide (``clip_range``: ppo,
+    ``cg_max_steps``: trpo, else a2c), and DDPG is told from TD3 by its policy delay of 1
+    with no target smoothing.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file, or not all of one (truncated or foreign?): "
+                         f"{type(exc).__name__}: {exc}") from None
+    module = str((data.get("policy_class") or {}).get("__module__", ""))
+    if "recurrent" in module:
+        raise ValueError(f"{path} holds a recurrent policy ({module}), which needs its hidden state; not supported")
+    parts = module.split(".")
+    algo = parts[1] if len(parts) >= 3 and parts[-1] == "policies" else "common"
+    if algo == "common":
+        if "clip_range" in data:
+            return "ppo"
+        if "cg_max_steps" in data:
+            return "trpo"
+        if "normalize_advantage" in data or "gae_lambda" in data:
+            return "a2c"
+        raise ValueError(f"cannot tell which algorithm saved {path}; name it as <algo>:{path}")
+    if algo == "td3" and data.get("policy_delay") == 1 and not data.get("target_policy_noise"):
+        return "ddpg"
+    if algo not in SB3_ALGOS:
+        raise ValueError(f"{path} was saved by {module.split('.')[0]}.{algo}, which is not supported; "
+                         f"supported: {', '.join(sorted(SB3_ALGOS))}")
+    return algo
+
+
+def read_zoo_yaml(path: str):
+    """Read a YAML file written by rl-baselines3-zoo or ``train.py`` (plain, or the zoo's OrderedDict tags)."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def ordered_dict(loader, suffix, node):
+        pairs = loader.construct_sequence(node, deep=True)
+        items = pairs[0] if len(pairs) == 1 and isinstance(pairs[0], list) else pairs
+        return {k: v for k, v in items}
+
+    def other(loader, suffix, node):
+        if isinstance(node, yaml.MappingNode):
+            return loader.construct_mapping(node, deep=True)
+        if isinstance(node, yaml.SequenceNode):
+            return loader.construct_sequence(node, deep=True)
+        return loader.construct_scalar(node)
+
+    Loader.add_multi_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
+    Loader.add_multi_constructor("tag:yaml.org,2002:python/", other)
+    with open(path, encoding="utf-8") as f:
+        return yaml.load(f, Loader=Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+def resolve_agent(path: str, algo: str | None = None) -> dict:
+    """Where an agent spec's model is and which algorithm saved it.
+
+    ``path`` is an SB3 ``.zip`` or a run folder ``logs/<algo>/<env>_<n>/`` (rl-baselines3-zoo's
+    layout, as ``train.py`` writes it): there ``best_model.zip`` is preferred, else
+    ``<env>.zip``; the algorithm is ``algo`` if given, else the ``algo`` of ``<env>/args.yml``,
+    else the folder above the run folder, else read from the model file.
+
+    Returns ``{"model": file, "algo": name, "run_dir": folder or None, "env_id": id or None,
+    "env_kwargs": the run's env kwargs or None}``.
+    """
+    info = {"model": None, "algo": algo, "run_dir": None, "env_id": None, "env_kwargs": None}
+    if os.path.isdir(path):
+        run_dir = os.path.normpath(path)
+        info["run_dir"] = run_dir
+        name = os.path.basename(run_dir)
+        env_id = name.rsplit("_", 1)[0] if name.rsplit("_", 1)[-1].isdigit() else name
+        args = {}
+        for candidate in (os.path.join(run_dir, env_id, "args.yml"), os.path.join(run_dir, "args.yml")):
+            if os.path.isfile(candidate):
+                try:
+                    loaded = read_zoo_yaml(candidate)
+                except Exception as exc:
+                    raise ValueError(f"{candidate} cannot be read: {exc}") from None
+                args = loaded if isinstance(loaded, dict) else {}
+                break
+        env_id = args.get("env", env_id)
+        info["env_id"] = env_id
+        info["env_kwargs"] = args.get("env_kwargs")
+        for model in ("best_model.zip", f"{env_id}.zip"):
+            if os.path.isfile(os.path.join(run_dir, model)):
+                info["model"] = os.path.join(run_dir, model)
+                break
+        else:
+            raise ValueError(f"run folder {path} holds neither best_model.zip nor {env_id}.zip")
+        if info["algo"] is None:
+            parent = os.path.basename(os.path.dirname(os.path.abspath(run_dir))).lower()
+            info["algo"] = args.get("algo") or (parent if parent in SB3_ALGOS else None)
+        if os.path.isfile(os.path.join(run_dir, env_id, "vecnormalize.pkl")):
+            warnings.warn(f"{path} has observation normalisation statistics (vecnormalize.pkl); they are not "
+                          "applied: the agent acts on raw observations", stacklevel=2)
+    elif os.path.isfile(path):
+        info["model"] = path
+    else:
+        raise ValueError(f"agent {path!r}: no such file or folder")
+    if info["algo"] is None:
+        info["algo"] = detect_algorithm(info["model"])
+    info["algo"] = str(info["algo"]).lower()
+    if info["algo"] not in SB3_ALGOS:
+        raise ValueError(f"agent {path!r}: unknown algorithm {info['algo']!r}; known: {', '.join(sorted(SB3_ALGOS))}")
+    return info
+
+
+class SB3Agent(Controller):
+    """A trained Stable-Baselines3 agent, acting deterministically on the raw observations.
+
+    ``act`` returns ``model.predict(obs, deterministic=True)``; no normalisation wrapper is
+    applied. ``path`` is a model ``.zip`` or a run folder (see `resolve_agent`).
+    """
+
+    def __init__(self, path: str, algo: str | None = None, name: str | None = None, device: str = "cpu"):
+        super().__init__()
+        import importlib
+
+        self.source = resolve_agent(path, algo)
+        self.algo = self.source["algo"]
+        package, cls_name = SB3_ALGOS[self.algo]
+        try:
+            cls = getattr(importlib.import_module(package), cls_name)
+        except ImportError as exc:
+            raise ValueError(f"agent {path!r} needs {package} ({exc})") from None
+        model_path = self.source["model"]
+        if not zipfile.is_zipfile(model_path):
+            raise ValueError(f"{model_path} is not a Stable-Baselines3 model (not a zip archive: truncated or "
+                             "foreign?)")
+        # Schedules saved as closures may not unpickle elsewhere; prediction does not need them.
+        custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        try:
+            self.model = cls.load(model_path, device=device, custom_objects=custom)
+        except Exception as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"{model_path} cannot be loaded as a {cls_name} model: {reason}") from None
+        self.name = name or path
+
+    def prepare(self, env, seeds) -> None:
+        self._check(env)
+
+    def _check(self, env) -> None:
+        want, have = env.observation_space.shape, self.model.observation_space.shape
+        if want != have:
+            raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want}")
+        if self.model.action_space.shape != env.action_space.shape:
+            raise ValueError(f"agent {self.name!r} acts with shape {self.model.action_space.shape}, "
+                             f"the env takes {env.action_space.shape}")
+
+    def act(self, obs, info):
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float32).reshape(1)
+
+    def details(self) -> dict:
+        return {"algo": self.algo, "model": self.source["model"], "run_dir": self.source["run_dir"],
+                "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"]}

@@ -1,0 +1,232 @@
+"""The core every FluidRoll environment shares: N robots of the simulator doing one task.
+
+`FluidRollCore` adds to the batched `FluidRollSimulator` what makes it an environment: the
+task (observation extras, reward terms, termination), the start-state sampler, domain
+randomisation and the observation. The Gymnasium single env is a core of one robot, the
+vector env a core of N, the SB3 adapter a reshaping of the vector env; they differ only in
+how they present arrays, so they agree by construction. Planners step clones of it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..physics.dynamics import GAMMA, GAMMA_DOT, STATE_SIZE, THETA, THETA_DOT, rest_state
+from ..physics.observation import OBSERVATION_HIGH, OBSERVATION_LOW, OBSERVATION_NAMES, observe
+from ..physics.params import randomization_ranges
+from ..physics.settings import EnvSettings
+from ..physics.simulator import FluidRollSimulator, Snapshot
+from .registry import make_task
+from .tasks import Robots, Task
+
+__all__ = ["FluidRollCore", "STATE_OPTION_KEYS", "MAX_START_RATE", "parse_reset_options", "validate_actions"]
+
+STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot")
+"""The start values ``reset(options={"state": {...}})`` may set."""
+MAX_START_RATE = 50.0
+"""Largest |θ̇(0)| and |γ̇(0)| (rad/s) that ``reset(options={"state": ...})`` accepts."""
+
+
+class FluidRollCore:
+    """N robots doing one task: the simulator, the task, randomisation and observations.
+
+    Args:
+        num_robots: batch size N.
+        params: the nominal `FluidRollParams` (or a mapping of field overrides).
+        task: the `Task`, or its name in the registry (default ``"distance"``).
+        randomize: domain randomisation: None, ``"standard"`` or a dict of field ranges (see
+            `fluidroll_env.physics.params.randomization_ranges`); each robot draws its
+            parameters at every reset from the generator it is reset with.
+        settings: the `EnvSettings`.
+
+    Attributes: ``sim`` (the `FluidRollSimulator`), ``task``, ``settings``, ``robots`` (what the
+    task sees), ``observation_names``, ``observation_low``, ``observation_high``.
+    """
+
+    def __init__(self, num_robots: int, *, params=None, task: Task | str | None = None, randomize=None,
+                 settings: EnvSettings | None = None):
+        self.task = make_task(task)
+        self.sim = FluidRollSimulator(num_robots, params, settings, task_state_size=len(self.task.variables))
+        self.randomize = randomization_ranges(randomize, self.sim.params)
+        self.robots = Robots(self.sim)
+        self.observation_names = OBSERVATION_NAMES + tuple(self.task.extra_observations)
+        self.observation_low = np.concatenate([OBSERVATION_LOW, self.task.extra_low]).astype(np.float32)
+        self.observation_high = np.concatenate([OBSERVATION_HIGH, self.task.extra_high]).astype(np.float32)
+        self._obs = np.zeros((self.num_robots, STATE_SIZE), dtype=np.float32)
+
+    @property
+    def num_robots(self) -> int:
+        return self.sim.num_robots
+
+    @property
+    def settings(self) -> EnvSettings:
+        return self.sim.settings
+
+    @settings.setter
+    def settings(self, value: EnvSettings) -> None:
+        self.sim.settings = value
+
+    # -- reset and step ------------------------------------------------------------------
+    def reset_row(self, row: int, rng: np.random.Generator, options: Mapping | None = None) -> None:
+        """Start a new episode for robot ``row``: the rest state plus noise from ``rng``.
+
+        ``options={"state": {...}}`` sets any of theta, theta_dot, gamma, gamma_dot (rad, rad/s)
+        exactly; the others take their rest values and no noise is drawn. With randomisation,
+        the robot's parameters are drawn first, then the start noise, then the task variables.
+        """
+        state_opts = parse_reset_options(options)
+        if self.randomize:
+            lows = [low for _, low, _ in self.randomize]
+            highs = [high for _, _, high in self.randomize]
+            values = rng.uniform(lows, highs)
+            self.sim.set_row_params(
+                row, self.sim.params.replace(**{name: float(v) for (name, _, _), v in zip(self.randomize, values)})
+            )
+        start = rest_state()
+        if state_opts is None:
+            scale = self.settings.reset_noise_scale
+            noise = rng.uniform(-scale, scale, size=3)
+            start[GAMMA] = noise[0]  # θ = 0, so φ = γ
+            start[THETA_DOT] = noise[1]
+            start[GAMMA_DOT] = noise[2]
+        else:
+            for key, column in zip(STATE_OPTION_KEYS, (THETA, THETA_DOT, GAMMA, GAMMA_DOT)):
+                if key in state_opts:
+                    start[column] = state_opts[key]
+        self.sim.start_row(row, start)
+        self.sim.task_state[row] = self.task.sample(rng, self.robots, row)
+
+    def step(self, actions: np.ndarray):
+        """Advance every robot by one control step.
+
+        Args:
+            actions: (N,) float64 actions in [-1, 1] (already validated and clipped).
+
+        Returns:
+            ``(rewards, terminated, reward_terms, failed)``: (N,) float64 rewards, (N,) bool
+            terminations, a dict of (N,) arrays (one per named reward term) and an (N,) bool
+            mask of the robots whose integration failed (non-finite or exploding state). A
+            failed robot's step is undone: its state and clock stay as they were.
+        """
+        failed = self.sim.step(actions)
+        terms, terminated = self.task.step(self.robots, actions)
+        values = list(terms.values())
+        rewards = sum(values[1:], values[0])
+        return rewards, terminated, terms, failed
+
+    # -- views ---------------------------------------------------------------------------
+    def observations(self) -> np.ndarray:
+        """(N, obs_dim) float32 observations, clipped to the declared bounds."""
+        observe(self.sim.states, self.sim.param_matrix, self._obs)
+        if not self.task.extra_observations:
+            return self._obs.copy()
+        extras = np.clip(self.task.observation_extras(self.robots), self.task.extra_low, self.task.extra_high)
+        return np.concatenate([self._obs, extras.astype(np.float32)], axis=1)
+
+    def info(self, row: int) -> dict:
+        """The physical diagnostics of one robot and the task's quantities, as Python scalars."""
+        info = self.sim.info(row)
+        for key, value in self.task.info(self.robots).items():
+            info[key] = value[row].item()
+        if self.randomize:
+            params = self.sim.row_params[row]
+            info["randomized"] = {name: getattr(params, name) for name, _, _ in self.randomize}
+        return info
+
+    def infos(self) -> dict:
+        """The diagnostics of all robots and the task's quantities, as a dict of (N,) arrays."""
+        infos = self.sim.infos()
+        infos.update(self.task.info(self.robots))
+        if self.randomize:
+            infos["randomized"] = {
+                name: np.array([getattr(p, name) for p in self.sim.row_params]) for name, _, _ in self.randomize
+            }
+        return infos
+
+    # -- state -----------------------------------------------------------------------------
+    def snapshot(self, rows=None) -> Snapshot:
+        """A copy of the whole state of robots ``rows`` (default: all), task variables included."""
+        return self.sim.snapshot(rows)
+
+    def restore(self, snapshot: Snapshot) -> None:
+        """Write ``snapshot`` into every robot (one row per robot, or one row into all)."""
+        self.sim.restore(snapshot)
+
+    def clone(self, num_robots: int | None = None) -> FluidRollCore:
+        """A core of ``num_robots`` (default: as many) with this one's physics, task and settings.
+
+        Without randomisation of its own: its robots keep the parameters they are restored with.
+        With as many robots it starts as a copy of this core's state.
+        """
+        n = self.num_robots if num_robots is None else num_robots
+        other = FluidRollCore(n, params=self.sim.params, task=self.task, settings=self.settings)
+        if n == self.num_robots:
+            other.restore(self.snapshot())
+        return other
+
+
+def parse_reset_options(options, valid: tuple[str, ...] = ("state",)) -> dict | None:
+    """Validate ``reset(options=...)``; return the exact start values, or None for a noisy start.
+
+    ``valid`` names the options the caller accepts (the vector env adds ``"reset_mask"``, which
+    it handles itself). Raises ``ValueError`` listing the valid keys for an unknown one, and for
+    a start value that is not a finite number or a rate beyond ±`MAX_START_RATE` rad/s.
+    """
+    if options is None:
+        return None
+    if not isinstance(options, Mapping):
+        raise ValueError(f"reset options must be a dict, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {sorted(valid)}")
+    if "state" not in options or options["state"] is None:
+        return None
+    state = options["state"]
+    if not isinstance(state, Mapping):
+        raise ValueError(f'reset options["state"] must be a dict, got {type(state).__name__}')
+    unknown = sorted(set(state) - set(STATE_OPTION_KEYS))
+    if unknown:
+        raise ValueError(f'unknown key(s) {unknown} in reset options["state"]; valid keys: {list(STATE_OPTION_KEYS)}')
+    out = {}
+    for key, value in state.items():
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f'reset options["state"]["{key}"] must be a number, got {value!r}') from None
+        if not math.isfinite(value):
+            raise ValueError(f'reset options["state"]["{key}"] must be finite, got {value!r}')
+        if key.endswith("_dot") and abs(value) > MAX_START_RATE:
+            raise ValueError(
+                f'reset options["state"]["{key}"] must lie in [-{MAX_START_RATE}, {MAX_START_RATE}] rad/s, '
+                f"got {value!r}"
+            )
+        out[key] = value
+    return out
+
+
+def validate_actions(action, num_envs: int | None = None) -> np.ndarray:
+    """Check and clip actions; returns a float64 array in [-1, 1] of shape (1,) or (num_envs,).
+
+    A single env (``num_envs=None``) takes shape (1,) (or a scalar); a vector env of N takes
+    (N, 1) (or (N,)). Raises ``ValueError`` naming the action for a wrong shape, a
+    non-numeric dtype, or a NaN or infinite entry. Finite values outside [-1, 1] are clipped.
+    """
+    try:
+        a = np.asarray(action)
+    except Exception as exc:  # ragged lists and the like
+        raise ValueError(f"action must be an array of numbers, got {action!r}") from exc
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"action must be real numbers (float or int), got dtype {a.dtype} in {action!r}")
+    if num_envs is None:
+        ok, expected, n = a.shape in ((1,), ()), "(1,)", 1
+    else:
+        ok, expected, n = a.shape in ((num_envs, 1), (num_envs,)), f"({num_envs}, 1)", num_envs
+    if not ok:
+        raise ValueError(f"action must have shape {expected}, got shape {a.shape}: {action!r}")
+    a = a.astype(np.float64).reshape(n)
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {action!r}; the environment state was not changed")
+    return np.clip(a, -1.0, 1.0)

@@ -1,0 +1,19 @@
+"""The tasks, one file each: what the robot is asked to do (see `base.Task`).
+
+=============  =====================  =========  ===============================================
+task           id                     episode    goal
+=============  =====================  =========  ===============================================
+``distance``   ``FluidRoll-v0``       4 s        roll as far as possible (the paper's question)
+``speed``      ``FluidRollSpeed-v0``  10 s       hold a target speed that changes once
+``goal``       ``FluidRollGoal-v0``   10 s       roll to a target 2–10 m away and stop there
+=============  =====================  =========  ===============================================
+
+The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them.
+"""
+
+from .base import COMMON_METRICS, Metric, Robots, Task
+from .distance import DistanceTask
+from .goal import GoalTask
+from .speed import SpeedTask
+
+__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask"]
