@@ -41,13 +41,18 @@ register_envs()
 
 _LAZY = {"make_sb3_env": "fluidroll_env.envs.sb3", "FluidRollVecEnv": "fluidroll_env.envs.sb3"}
 
-MOVED_MODULES = {
+MODULE_ALIASES = {
+    # the command lines: python -m fluidroll_env.<name>
+    "fluidroll_env.paper": "fluidroll_env.studies.paper",
+    "fluidroll_env.benchmark": "fluidroll_env.studies.benchmark",
+    "fluidroll_env.identify": "fluidroll_env.studies.identify",
+    "fluidroll_env.play": "fluidroll_env.envs.play",
+    # module paths of the first release
     "fluidroll_env.sb3": "fluidroll_env.envs.sb3",
     "fluidroll_env.tasks": "fluidroll_env.envs.tasks",
     "fluidroll_env.controllers": "fluidroll_env.control",
-    "fluidroll_env.paper": "fluidroll_env.studies.paper",
 }
-"""Module paths of the first release, still importable, and where their contents live now."""
+"""Short names that import the module they point to: the command lines, and the first release's module paths."""
 
 
 def __getattr__(name: str):
@@ -56,13 +61,15 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'fluidroll_env' has no attribute {name!r}")
 
 
-class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Imports a name of `MOVED_MODULES` as a module holding the public names of its new home."""
+class _AliasFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports a name of `MODULE_ALIASES` as a module holding the names of the module it points to."""
 
     def find_spec(self, fullname, path=None, target=None):
-        if fullname not in MOVED_MODULES:
+        if fullname not in MODULE_ALIASES:
             return None
-        real = importlib.util.find_spec(MOVED_MODULES[fullname])
+        real = importlib.util.find_spec(MODULE_ALIASES[fullname])
+        if real is None:
+            return None
         spec = importlib.util.spec_from_loader(fullname, self, is_package=real.submodule_search_locations is not None)
         if real.submodule_search_locations is not None:
             spec.submodule_search_locations = list(real.submodule_search_locations)
@@ -72,10 +79,10 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None
 
     def exec_module(self, module):
-        real = importlib.import_module(MOVED_MODULES[module.__name__])
+        real = importlib.import_module(MODULE_ALIASES[module.__name__])
         module.__dict__.update({k: v for k, v in vars(real).items() if not k.startswith("__")})
-        module.__doc__ = f"Moved to `{real.__name__}`; this name keeps working.\n\n{real.__doc__ or ''}"
+        module.__doc__ = f"An alias of `{real.__name__}`.\n\n{real.__doc__ or ''}"
 
 
-if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
-    sys.meta_path.append(_MovedModuleFinder())
+if not any(isinstance(f, _AliasFinder) for f in sys.meta_path):
+    sys.meta_path.append(_AliasFinder())
