@@ -72,6 +72,16 @@ def pressure_at_core(torque, rod_velocity, stroke, p):
     V_il = V_cl A_cl / A_il, V_p = V_cl A_cl / A_c and h_il = 0, Eq. (16) collapses to
     P_p = P_cl + ρ/2 (V_cl² − V_p²) + ρ g (Z_il − Z_p (1 − cos γ_il)) − ρ g h_p.
     """
+    return pressure_from_pump(abs(torque), rod_velocity, stroke, p)
+
+
+@njit(**KERNEL_OPTIONS)
+def pressure_from_pump(pump_torque, rod_velocity, stroke, p):
+    """`pressure_at_core` given the torque on the screw in the stroke direction (N·m, signed), and V_p.
+
+    The ideal torque source drives the screw with |T_m|; a DC motor with the torque its
+    speed leaves (negative while it brakes the rod), so that P_cl = 2π η T / (ℓ A_cl), Eq. (16).
+    """
     if stroke > 0.0:
         gain, il_speed, pipe_speed = p[P_PRESSURE_GAIN_EXTEND], p[P_IL_SPEED_EXTEND], p[P_PIPE_SPEED_EXTEND]
     else:
@@ -83,7 +93,7 @@ def pressure_at_core(torque, rod_velocity, stroke, p):
     f_il = 0.316 / math.sqrt(math.sqrt(max(re_il, p[P_REYNOLDS_MIN])))  # Blasius, 0.316 / Re^0.25
     rho = p[P_FLUID_DENSITY]
     head_loss = 0.5 * rho * v_il * v_il * (f_il * p[P_IL_LENGTH_RATIO] + p[P_EXPANSION_LOSS])  # ρ g h_p, Eq. (17)
-    p_p = gain * abs(torque) + 0.5 * rho * (v_cl * v_cl - v_p * v_p) + p[P_STATIC_PRESSURE] - head_loss
+    p_p = gain * pump_torque + 0.5 * rho * (v_cl * v_cl - v_p * v_p) + p[P_STATIC_PRESSURE] - head_loss
     return p_p, v_p
 
 

@@ -39,16 +39,17 @@ from .dynamics import (
     THETA,
     THETA_DOT,
     as_batch,
-    body_derivatives,
     body_derivatives_at,
-    pressure_at_core,
 )
 from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .rod import ideal_rod, rod_pressure
 from .settings import IntegratorSettings
 
-__all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time"]
+__all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "rk4_segment",
+           "dopri5_segment", "RK4", "DOPRI5"]
 
-_RK4, _DOPRI5 = 1, 2  # method codes of `IntegratorSettings.code` (0 is "auto")
+RK4, DOPRI5 = 1, 2
+"""Method codes of `IntegratorSettings.code` (0 is "auto")."""
 
 
 @njit(**KERNEL_OPTIONS)
@@ -76,48 +77,60 @@ def _sector(phi):
 
 
 @njit(**KERNEL_OPTIONS)
-def _rk4_segment(th, thd, ga, gad, v0, dv, torque, stroke, duration, h_max, p):
-    """Integrate the body state (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
+def rk4_body_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p):
+    """One classical RK4 substep of (θ, θ̇, γ, γ̇) over ``h`` s, given the pressure at the core and the pump
+    flow at the substep's start, middle and end (``drive``: its sign is the flow's direction, Eq. (21))."""
+    a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, drive, p)
+    th2 = th + 0.5 * h * thd
+    thd2 = thd + 0.5 * h * a1
+    ga2 = ga + 0.5 * h * gad
+    gad2 = gad + 0.5 * h * b1
+    a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, drive, p)
+    th3 = th + 0.5 * h * thd2
+    thd3 = thd + 0.5 * h * a2
+    ga3 = ga + 0.5 * h * gad2
+    gad3 = gad + 0.5 * h * b2
+    a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, drive, p)
+    th4 = th + h * thd3
+    thd4 = thd + h * a3
+    ga4 = ga + h * gad3
+    gad4 = gad + h * b3
+    a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, drive, p)
+    th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
+    ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
+    thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    return th, thd, ga, gad
 
-    The rod velocity is v0 + dv·t over the segment, so the pressure at the core is a
-    function of time alone: it is evaluated once per stage time (start, middle, end of each
-    substep) and shared. Returns the new (θ, θ̇, γ, γ̇) and the number of top passes. It works
-    on scalars only: no memory is allocated, so threads stepping robots never contend.
+
+@njit(**KERNEL_OPTIONS)
+def rk4_segment(th, thd, ga, gad, rod, drive, stroke, duration, h_max, p):
+    """Integrate the body state (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4, the rod moving as ``rod``.
+
+    The rod's motion is known in closed form (`fluidroll_env.physics.rod`), so the pressure at
+    the core is a function of time alone: it is evaluated once per stage time (start, middle,
+    end of each substep) and shared. Returns the new (θ, θ̇, γ, γ̇), the number of top passes
+    and the motor's electrical energy over the segment (J, Simpson's rule on the stage times; 0
+    for the ideal source). It works on scalars only: no memory is allocated, so threads
+    stepping robots never contend.
     """
     n = max(1, int(math.ceil(duration / h_max - 1e-9)))
     h = duration / n
     sector = _sector(th + ga)
     passes = 0
-    pa, fa = pressure_at_core(torque, v0, stroke, p)
+    energy = 0.0
+    pa, fa, ea = rod_pressure(rod, 0.0, stroke, p)
     for k in range(n):
         t0 = k * h
-        pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
-        pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
-        a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, p)
-        th2 = th + 0.5 * h * thd
-        thd2 = thd + 0.5 * h * a1
-        ga2 = ga + 0.5 * h * gad
-        gad2 = gad + 0.5 * h * b1
-        a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, p)
-        th3 = th + 0.5 * h * thd2
-        thd3 = thd + 0.5 * h * a2
-        ga3 = ga + 0.5 * h * gad2
-        gad3 = gad + 0.5 * h * b2
-        a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, p)
-        th4 = th + h * thd3
-        thd4 = thd + h * a3
-        ga4 = ga + h * gad3
-        gad4 = gad + h * b3
-        a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, p)
-        th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
-        ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
-        thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        pa, fa = pb, fb
+        pm, fm, em = rod_pressure(rod, t0 + 0.5 * h, stroke, p)
+        pb, fb, eb = rod_pressure(rod, t0 + h, stroke, p)
+        th, thd, ga, gad = rk4_body_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
+        energy += h / 6.0 * (ea + 4.0 * em + eb)
+        pa, fa, ea = pb, fb, eb
         new_sector = _sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
-    return th, thd, ga, gad, passes
+    return th, thd, ga, gad, passes, energy
 
 
 # Dormand–Prince 5(4) coefficients.
@@ -135,12 +148,15 @@ _E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 
 
 
 @njit(**KERNEL_OPTIONS)
-def _f(y, v, stroke, torque, p, out):
-    a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, p)
+def _f(y, t, rod, stroke, drive, p, out):
+    """The body's right-hand side at time ``t`` of the rod's segment into ``out``; returns the motor's power (W)."""
+    pressure, flow, power = rod_pressure(rod, t, stroke, p)
+    a, b = body_derivatives_at(y[0], y[1], y[2], y[3], pressure, flow, drive, p)
     out[0] = y[1]
     out[1] = a
     out[2] = y[3]
     out[3] = b
+    return power
 
 
 @njit(**KERNEL_OPTIONS)
@@ -153,13 +169,18 @@ def _scaled_rms(e, y0, y1, rtol, atol):
 
 
 @njit(**KERNEL_OPTIONS)
-def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
-    """Integrate ``y`` over ``duration`` (s) with adaptive Dormand–Prince 5(4); returns top passes."""
+def dopri5_segment(y, rod, drive, stroke, duration, rtol, atol, p):
+    """Integrate ``y`` = (θ, θ̇, γ, γ̇) in place over ``duration`` (s) with adaptive Dormand–Prince 5(4).
+
+    The rod moves as ``rod``. Returns the number of top passes and the motor's electrical
+    energy (J, the method's fifth-order quadrature of its power on each accepted step).
+    """
     k = np.empty((7, 4))
+    power = np.empty(7)
     ytmp = np.empty(4)
     ynew = np.empty(4)
     err = np.empty(4)
-    _f(y, v0, stroke, torque, p, k[0])
+    power[0] = _f(y, 0.0, rod, stroke, drive, p, k[0])
     # Initial step size, Hairer–Nørsett–Wanner II.4.
     d0 = 0.0
     d1 = 0.0
@@ -173,7 +194,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
     h = min(h, duration)
     for i in range(4):
         ytmp[i] = y[i] + h * k[0, i]
-    _f(ytmp, v0 + dv * h, stroke, torque, p, k[1])
+    _f(ytmp, h, rod, stroke, drive, p, k[1])
     d2 = 0.0
     for i in range(4):
         sc = atol + rtol * abs(y[i])
@@ -186,6 +207,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
     t = 0.0
     sector = _sector(y[0] + y[2])
     passes = 0
+    energy = 0.0
     while t < duration:
         if h >= duration - t:
             h = duration - t
@@ -201,7 +223,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
             if s == 6:
                 for i in range(4):
                     ynew[i] = ytmp[i]
-            _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, k[s])
+            power[s] = _f(ytmp, t + _C[s] * h, rod, stroke, drive, p, k[s])
         for i in range(4):
             e = 0.0
             for j in range(7):
@@ -212,6 +234,9 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
             en = 1e10
         if en <= 1.0:
             t = duration if last else t + h
+            for j in range(6):
+                energy += h * _A[6][j] * power[j]  # the fifth-order weights, as a quadrature of the power
+            power[0] = power[6]
             for i in range(4):
                 y[i] = ynew[i]
                 k[0, i] = k[6, i]  # first same as last
@@ -225,8 +250,8 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
         if not h > 1e-14 or not math.isfinite(y[0] + y[1] + y[2] + y[3]):
             # Step size collapsed or the state blew up: leave a non-finite state for the caller to report.
             y[1] = math.nan
-            return passes
-    return passes
+            return passes, energy
+    return passes, energy
 
 
 BLOW_UP_RATE = 1e4
@@ -246,7 +271,7 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     reach ``dt`` within `MAX_SEGMENTS` stroke reversals; the state is then left exactly as it was.
     """
     if method == 0:
-        method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
+        method = DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4
     accel = p[P_ROD_GAIN] * abs(torque)
     stroke_length = p[P_STROKE_LENGTH]
     th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
@@ -262,12 +287,13 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         reverses = t_rev <= remaining
         seg = t_rev if reverses else remaining
         if seg > 0.0:
-            if method == _DOPRI5:
+            rod = ideal_rod(v, s * accel, torque)
+            if method == DOPRI5:
                 y = np.array((th, thd, ga, gad))
-                passes += _dopri5_segment(y, v, s * accel, torque, s, seg, rtol, atol, p)
+                passes += dopri5_segment(y, rod, torque, s, seg, rtol, atol, p)[0]
                 th, thd, ga, gad = y[0], y[1], y[2], y[3]
             else:
-                th, thd, ga, gad, k = _rk4_segment(th, thd, ga, gad, v, s * accel, torque, s, seg, h_max, p)
+                th, thd, ga, gad, k, _ = rk4_segment(th, thd, ga, gad, rod, torque, s, seg, h_max, p)
                 passes += k
         if reverses:
             d = stroke_length if s > 0.0 else 0.0  # the cylinder stops to switch cycles

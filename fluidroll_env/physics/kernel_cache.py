@@ -15,7 +15,8 @@ import glob
 import hashlib
 import os
 
-KERNEL_SOURCES = ("kernel_parameters.py", "dynamics.py", "integrate.py", "simulator.py", "observation.py")
+KERNEL_SOURCES = ("kernel_parameters.py", "dynamics.py", "rod.py", "integrate.py", "simulator.py", "observation.py",
+                  "hardware.py", "sensors.py", "motor.py", "hardware_state.py")
 """The files that define compiled kernels or the constants they read, in this folder."""
 STAMP_NAME = "kernels.sha256"
 

@@ -26,6 +26,7 @@ from .dynamics import (
     THETA_DOT,
     rest_state,
 )
+from .hardware_state import HardwareSnapshot, HardwareState, step_rows_hardware
 from .integrate import advance_one, run_rows
 from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
@@ -56,7 +57,9 @@ class Snapshot:
     ``states`` (n, 7) physical state in the column order of `dynamics`; ``time`` (n,) s since
     the episode started; ``motor_torque`` (n,) N·m of the last step; ``circulations`` (n,)
     passes over the top; ``task_state`` (n, k) the task variables; ``param_matrix`` (n, K) and
-    ``row_params`` the parameters of each robot (they differ under domain randomisation).
+    ``row_params`` the parameters of each robot (they differ under domain randomisation);
+    ``hardware`` the prototype's hardware state (delay line, motor lag, sensor readings and
+    noise generator; `HardwareSnapshot`), or None when the simulator has none.
     """
 
     states: np.ndarray
@@ -66,6 +69,7 @@ class Snapshot:
     task_state: np.ndarray
     param_matrix: np.ndarray
     row_params: tuple
+    hardware: HardwareSnapshot | None = None
 
     _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix")
 
@@ -75,18 +79,25 @@ class Snapshot:
     def take(self, index) -> Snapshot:
         """The rows ``index`` (integers), e.g. an episode's start repeated for a population of plans."""
         index = np.asarray(index, dtype=np.int64).reshape(-1)
-        return Snapshot(*(getattr(self, f)[index] for f in self._ARRAYS), tuple(self.row_params[i] for i in index))
+        hardware = None if self.hardware is None else self.hardware.take(index)
+        return Snapshot(*(getattr(self, f)[index] for f in self._ARRAYS), tuple(self.row_params[i] for i in index),
+                        hardware)
 
     @classmethod
     def concatenate(cls, parts) -> Snapshot:
         """The rows of several snapshots, one after the other."""
         parts = list(parts)
         arrays = [np.concatenate([getattr(p, f) for p in parts]) for f in cls._ARRAYS]
-        return cls(*arrays, tuple(params for p in parts for params in p.row_params))
+        with_hardware = {p.hardware is not None for p in parts}
+        if len(with_hardware) > 1:
+            raise ValueError("cannot concatenate snapshots with and without hardware state")
+        hardware = HardwareSnapshot.concatenate([p.hardware for p in parts]) if with_hardware == {True} else None
+        return cls(*arrays, tuple(params for p in parts for params in p.row_params), hardware)
 
     def key(self, row: int = 0) -> bytes:
         """Bytes that identify row ``row``'s full state (a plan from it is valid for exactly that state)."""
-        return b"".join(np.ascontiguousarray(getattr(self, f)[row]).tobytes() for f in self._ARRAYS)
+        key = b"".join(np.ascontiguousarray(getattr(self, f)[row]).tobytes() for f in self._ARRAYS)
+        return key if self.hardware is None else key + self.hardware.key(row)
 
 
 class FluidRollSimulator:
@@ -96,16 +107,21 @@ class FluidRollSimulator:
         num_robots: batch size N.
         params: the nominal `FluidRollParams` (or a mapping of field overrides), shared by all
             robots until `set_row_params` gives one robot its own (domain randomisation).
-        settings: the `EnvSettings` (control step, torque scale, integrator, ...).
+        settings: the `EnvSettings` (control step, torque scale, integrator, hardware, ...).
         task_state_size: number of per-robot task variables the simulator stores for its driver.
+        hardware: keep the prototype's hardware state (`HardwareState`: latency, DC motor,
+            sensors) and step through it; default: when ``settings.uses_hardware``. With it
+            off the simulator is exactly the paper's model.
 
     Attributes (arrays with one row per robot): ``states`` (N, 7) float64 in the column
     order of `fluidroll_env.physics.dynamics`; ``time`` (s); ``motor_torque`` (N·m) of the last
     step; ``circulations``, passes over the top since the episode started; ``prev_theta``, θ
-    before the last step (rad); ``task_state`` (N, k), the task variables.
+    before the last step (rad); ``task_state`` (N, k), the task variables; ``hardware``, the
+    `HardwareState` or None.
     """
 
-    def __init__(self, num_robots: int, params=None, settings: EnvSettings | None = None, task_state_size: int = 0):
+    def __init__(self, num_robots: int, params=None, settings: EnvSettings | None = None, task_state_size: int = 0,
+                 hardware: bool | None = None):
         if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_robots!r}")
         n = self.num_robots = int(num_robots)
@@ -122,23 +138,40 @@ class FluidRollSimulator:
         self.prev_theta = np.zeros(n)
         self.task_state = np.zeros((n, int(task_state_size)))
         self.passes = np.zeros(n, dtype=np.int64)
+        uses_hardware = self.settings.uses_hardware if hardware is None else bool(hardware)
+        self.hardware = HardwareState(n, self.settings, self.params) if uses_hardware else None
 
     @property
     def radius(self) -> np.ndarray:
         """(N,) rolling radius R of each robot (m)."""
         return self.param_matrix[:, P_BODY_RADIUS]
 
-    def set_row_params(self, row: int, params: FluidRollParams) -> None:
-        """Give robot ``row`` its own parameters (from its next step on)."""
+    def set_row_params(self, row: int, params: FluidRollParams, settings: EnvSettings | None = None) -> None:
+        """Give robot ``row`` its own parameters (from its next step on), and its own hardware ``settings``."""
         self.row_params[row] = params
         self.param_matrix[row] = kernel_parameters(params)
+        if self.hardware is not None:
+            self.hardware.set_row(row, settings or self.hardware.row_settings[row], params)
+        elif settings is not None and settings != self.settings:
+            raise ValueError("this simulator has no hardware state to give a robot its own hardware settings")
 
     def start_row(self, row: int, state: np.ndarray) -> None:
-        """Start a new episode of robot ``row`` from the physical ``state`` (7,): clock, torque and counter at 0."""
+        """Start a new episode of robot ``row`` from the physical ``state`` (7,): clock, torque and counter at 0.
+
+        With hardware, the delay line, the motor's lag and the energies start at zero too; the
+        sensors start with `start_sensors`.
+        """
         self.states[row] = state
         self.time[row] = 0.0
         self.motor_torque[row] = 0.0
         self.circulations[row] = 0
+        if self.hardware is not None:
+            self.hardware.start_row(row, float(state[THETA_DOT]))
+
+    def start_sensors(self, rows, seeds, biases) -> None:
+        """Seed the sensor noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` (rad/s) and
+        take their first readings (after `start_row`)."""
+        self.hardware.start_sensors(rows, self.states, self.param_matrix, seeds, biases, self.settings.dt)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``.
@@ -149,12 +182,22 @@ class FluidRollSimulator:
         """
         s = self.settings
         i = s.integrator
-        run_rows(
-            _step_rows,
-            (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
-             self.motor_torque),
-            (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol),
-        )
+        if self.hardware is None:
+            run_rows(
+                _step_rows,
+                (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
+                 self.motor_torque),
+                (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol),
+            )
+        else:
+            h = self.hardware
+            run_rows(
+                step_rows_hardware,
+                (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
+                 self.motor_torque, h.matrix, h.commands, h.lag, h.prev_theta_dot, h.energy, h.rng, h.bias,
+                 h.readings),
+                (s.max_torque, s.dt, s.motor == "dc", s.observation == "sensors", i.code, i.h_max, i.rtol, i.atol),
+            )
         return self.passes < 0
 
     # -- state ---------------------------------------------------------------------------------
@@ -164,7 +207,7 @@ class FluidRollSimulator:
         return Snapshot(
             self.states[index].copy(), self.time[index].copy(), self.motor_torque[index].copy(),
             self.circulations[index].copy(), self.task_state[index].copy(), self.param_matrix[index].copy(),
-            tuple(self.row_params[i] for i in index),
+            tuple(self.row_params[i] for i in index), None if self.hardware is None else self.hardware.snapshot(index),
         )
 
     def restore(self, snapshot: Snapshot) -> None:
@@ -175,9 +218,15 @@ class FluidRollSimulator:
         if snapshot.task_state.shape[1] != self.task_state.shape[1]:
             raise ValueError(f"the snapshot has {snapshot.task_state.shape[1]} task variables, this simulator "
                              f"{self.task_state.shape[1]}")
+        if (snapshot.hardware is None) != (self.hardware is None):
+            have = "has" if self.hardware is not None else "has no"
+            raise ValueError(f"this simulator {have} hardware state (latency, DC motor, sensors) and the snapshot "
+                             f"{'has' if snapshot.hardware is not None else 'has no'}")
         for name in Snapshot._ARRAYS:
             getattr(self, name)[:] = getattr(snapshot, name)
         self.row_params[:] = list(snapshot.row_params) * n if len(snapshot) == 1 else list(snapshot.row_params)
+        if self.hardware is not None:
+            self.hardware.restore(snapshot.hardware, n)
 
     def clone(self, num_robots: int | None = None) -> FluidRollSimulator:
         """A new simulator of ``num_robots`` (default: as many) with these parameters and settings.
@@ -186,7 +235,7 @@ class FluidRollSimulator:
         with `restore`).
         """
         n = self.num_robots if num_robots is None else num_robots
-        other = FluidRollSimulator(n, self.params, self.settings, self.task_state.shape[1])
+        other = FluidRollSimulator(n, self.params, self.settings, self.task_state.shape[1], self.hardware is not None)
         if n == self.num_robots:
             other.restore(self.snapshot())
         return other
@@ -208,14 +257,26 @@ class FluidRollSimulator:
             "motor_torque": float(self.motor_torque[row]),
             "circulations": int(self.circulations[row]),
             "upper_hemisphere": math.cos(th + ga) < 0.0,
+            **self._motor_info(row),
         }
+
+    def _motor_info(self, row=None) -> dict:
+        """The DC motor's electrical energy and mechanical work over the last step (J), if it has one."""
+        if self.settings.motor != "dc" or self.hardware is None:
+            return {}
+        energy = self.hardware.energy
+        if row is None:
+            return {"motor_electrical_energy": energy[:, 0].copy(), "motor_mechanical_work": energy[:, 1].copy()}
+        return {"motor_electrical_energy": float(energy[row, 0]), "motor_mechanical_work": float(energy[row, 1])}
 
     def infos(self) -> dict:
         """The physical diagnostics of all robots, each an (N,) array.
 
         ``theta``, ``theta_dot``, ``gamma``, ``gamma_dot`` (rad, rad/s), ``rod_position`` (m),
         ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m), ``time`` (s), ``motor_torque`` (N·m),
-        ``circulations`` (passes over the top since the start) and ``upper_hemisphere`` (cos φ < 0).
+        ``circulations`` (passes over the top since the start) and ``upper_hemisphere`` (cos φ < 0);
+        with ``motor="dc"`` also ``motor_electrical_energy`` and ``motor_mechanical_work``, the
+        energy the motor drew and the work it did on the screw in the last step (J).
         """
         s = self.states
         return {
@@ -231,5 +292,6 @@ class FluidRollSimulator:
             "motor_torque": self.motor_torque.copy(),
             "circulations": self.circulations.copy(),
             "upper_hemisphere": np.cos(s[:, THETA] + s[:, GAMMA]) < 0.0,
+            **self._motor_info(),
         }
 

@@ -1,0 +1,163 @@
+"""What the prototype's sensors measure: the readings, their noise, and the sensor observation.
+
+With ``observation="sensors"`` a robot no longer observes its state; at every control instant
+(after each step, and at reset) the simulator takes one *reading* of its sensors
+(`take_reading`, compiled, batch-first) and keeps the last few, so that a sensor latency of
+L steps observes the reading taken L steps ago. The readings, in physical units:
+
+========== ================================================================================
+gyro       the carrier's rate θ̇ + b + σ_g n (rad/s): white noise n, and a bias b drawn per
+           episode with standard deviation ``gyro_bias``
+tilt       the carrier's orientation from the accelerometer at its centre (rad, wrapped to
+           [−π, π)): θ − atan2(R a, g) + σ_a n, where a is the carrier's mean angular
+           acceleration over the last step, so that the centre's acceleration R a tilts the
+           measured vertical as it does on the robot
+hall       the angle (rad, in the carrier's frame, wrapped) of the Hall sensor nearest the
+           core: ``hall_sensors`` = M sensors at γ = 2π j / M, so the core's angle γ is known
+           to ±π / M
+encoder    the rod position D_L rounded to the encoder's step (m)
+rod_rate   the rod velocity estimated from the encoder: the difference of the last two
+           encoder readings over dt (m/s); it is wrong in a step with a stroke reversal
+stroke     the stroke direction s (the cylinder's limit switches)
+========== ================================================================================
+
+The noise comes from a small counter-based generator per robot (SplitMix64, one 64-bit state
+seeded at reset from the env's ``np_random``; Box–Muller for the normal pair each reading
+draws), so that it is reproducible from the env's seed, cheap at any N, and copied by
+snapshots. The observation (`SENSOR_OBSERVATION_NAMES`) scales the delayed reading to order
+one and appends the last command the controller issued (known without delay).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .dynamics import GAMMA, KERNEL_OPTIONS, ROD_POSITION, STROKE, THETA, THETA_DOT
+from .hardware import (
+    H_ENCODER_RESOLUTION,
+    H_GRAVITY,
+    H_GYRO_NOISE,
+    H_HALL_SENSORS,
+    H_SENSOR_DELAY_STEPS,
+    H_TILT_NOISE,
+)
+from .kernel_parameters import P_BODY_RADIUS, P_STROKE_LENGTH
+from .observation import ROD_VELOCITY_SCALE, THETA_DOT_SCALE
+
+__all__ = [
+    "READING_NAMES", "N_READINGS", "SENSOR_OBSERVATION_NAMES", "SENSOR_OBSERVATION_LOW", "SENSOR_OBSERVATION_HIGH",
+    "splitmix64", "normal_pair", "take_reading", "start_readings", "observe_sensors",
+]
+
+READING_NAMES = ("gyro", "tilt", "hall", "encoder", "rod_rate", "stroke")
+"""The readings a robot's sensors take at each control instant, in this order (see the module docstring)."""
+R_GYRO, R_TILT, R_HALL, R_ENCODER, R_ROD_RATE, R_STROKE = range(6)
+N_READINGS = 6
+
+SENSOR_OBSERVATION_NAMES = (
+    "gyro_rate", "sin_tilt", "cos_tilt", "sin_hall", "cos_hall", "rod_position", "rod_rate", "stroke", "last_command",
+)
+"""The sensor observation: gyro ÷ 10 rad/s, sin and cos of the tilt and of the Hall angle, encoder ÷ L_T,
+rod rate ÷ 0.25 m/s, stroke, and the last action issued (the command of the step just taken)."""
+SENSOR_OBSERVATION_LOW = np.array([-10.0, -1.0, -1.0, -1.0, -1.0, 0.0, -10.0, -1.0, -1.0], dtype=np.float32)
+SENSOR_OBSERVATION_HIGH = np.array([10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 10.0, 1.0, 1.0], dtype=np.float32)
+
+_GOLDEN_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+_MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX_2 = np.uint64(0x94D049BB133111EB)
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(**KERNEL_OPTIONS)
+def splitmix64(state):
+    """One step of SplitMix64 (Steele, Lea & Flood 2014): ``(next state, 64 random bits)``, both uint64."""
+    state = state + _GOLDEN_GAMMA
+    z = state
+    z = (z ^ (z >> np.uint64(30))) * _MIX_1
+    z = (z ^ (z >> np.uint64(27))) * _MIX_2
+    return state, z ^ (z >> np.uint64(31))
+
+
+@njit(**KERNEL_OPTIONS)
+def normal_pair(rng, i):
+    """Two independent standard normal numbers from robot ``i``'s generator state ``rng[i]`` (advanced twice)."""
+    state, z1 = splitmix64(rng[i])
+    state, z2 = splitmix64(state)
+    rng[i] = state
+    u1 = (float(z1 >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)  # in (0, 1]
+    u2 = float(z2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    radius = math.sqrt(-2.0 * math.log(u1))
+    return radius * math.cos(_TWO_PI * u2), radius * math.sin(_TWO_PI * u2)
+
+
+@njit(**KERNEL_OPTIONS)
+def _wrap(angle):
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+@njit(**KERNEL_OPTIONS)
+def take_reading(i, states, prev_theta_dot, hw, p, readings, rng, bias, dt):
+    """Robot ``i``'s sensors read its state: the readings shift one slot back and slot 0 gets the new one.
+
+    ``prev_theta_dot`` is θ̇ at the previous control instant (rad/s); ``readings`` needs two slots or more.
+    """
+    for k in range(readings.shape[1] - 1, 0, -1):
+        for j in range(readings.shape[2]):
+            readings[i, k, j] = readings[i, k - 1, j]
+    s = states[i]
+    h = hw[i]
+    n_gyro, n_tilt = normal_pair(rng, i)
+    r = readings[i, 0]
+    r[R_GYRO] = s[THETA_DOT] + bias[i] + h[H_GYRO_NOISE] * n_gyro
+    accel = (s[THETA_DOT] - prev_theta_dot) / dt  # mean over the last step: the sensor's low-pass filter
+    r[R_TILT] = _wrap(s[THETA] - math.atan2(p[i, P_BODY_RADIUS] * accel, h[H_GRAVITY]) + h[H_TILT_NOISE] * n_tilt)
+    spacing = _TWO_PI / h[H_HALL_SENSORS]
+    r[R_HALL] = _wrap(math.floor(_wrap(s[GAMMA]) / spacing + 0.5) * spacing)
+    resolution = h[H_ENCODER_RESOLUTION]
+    encoder = s[ROD_POSITION] if resolution == 0.0 else math.floor(s[ROD_POSITION] / resolution + 0.5) * resolution
+    r[R_ROD_RATE] = (encoder - readings[i, 1, R_ENCODER]) / dt
+    r[R_ENCODER] = encoder
+    r[R_STROKE] = s[STROKE]
+
+
+@njit(**KERNEL_OPTIONS)
+def start_readings(i, states, hw, p, readings, rng, bias, dt):
+    """The readings of robot ``i`` at the start of an episode: every slot holds the first reading (rates 0)."""
+    resolution = hw[i, H_ENCODER_RESOLUTION]
+    d = states[i, ROD_POSITION]
+    readings[i, 0, R_ENCODER] = d if resolution == 0.0 else math.floor(d / resolution + 0.5) * resolution
+    take_reading(i, states, states[i, THETA_DOT], hw, p, readings, rng, bias, dt)  # no acceleration before
+    for k in range(1, readings.shape[1]):
+        for j in range(readings.shape[2]):
+            readings[i, k, j] = readings[i, 0, j]
+
+
+@njit(**KERNEL_OPTIONS)
+def _observe_sensors(readings, commands, hw, p, low, high, out):
+    for i in range(readings.shape[0]):
+        r = readings[i, int(hw[i, H_SENSOR_DELAY_STEPS])]
+        out[i, 0] = r[R_GYRO] / THETA_DOT_SCALE
+        out[i, 1] = math.sin(r[R_TILT])
+        out[i, 2] = math.cos(r[R_TILT])
+        out[i, 3] = math.sin(r[R_HALL])
+        out[i, 4] = math.cos(r[R_HALL])
+        out[i, 5] = r[R_ENCODER] / p[i, P_STROKE_LENGTH]
+        out[i, 6] = r[R_ROD_RATE] / ROD_VELOCITY_SCALE
+        out[i, 7] = r[R_STROKE]
+        out[i, 8] = commands[i, 0]
+        for k in range(9):
+            out[i, k] = min(max(out[i, k], low[k]), high[k])
+
+
+def observe_sensors(readings: np.ndarray, commands: np.ndarray, hw: np.ndarray, param_matrix: np.ndarray,
+                    out: np.ndarray) -> np.ndarray:
+    """Write the sensor observation of every robot into ``out`` ((N, 9) float32), clipped to its bounds.
+
+    ``readings`` (N, slots, `N_READINGS`) newest first; ``commands`` (N, k) the issued actions,
+    newest first; ``hw`` and ``param_matrix`` the robots' hardware and kernel parameter rows.
+    """
+    _observe_sensors(readings, commands, hw, param_matrix, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH, out)
+    return out
