@@ -15,9 +15,16 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..physics.dynamics import GAMMA, GAMMA_DOT, STATE_SIZE, THETA, THETA_DOT, rest_state
+from ..physics.hardware import hardware_ranges
 from ..physics.observation import OBSERVATION_HIGH, OBSERVATION_LOW, OBSERVATION_NAMES, observe
 from ..physics.params import randomization_ranges
-from ..physics.settings import EnvSettings
+from ..physics.sensors import (
+    SENSOR_OBSERVATION_HIGH,
+    SENSOR_OBSERVATION_LOW,
+    SENSOR_OBSERVATION_NAMES,
+    observe_sensors,
+)
+from ..physics.settings import RANDOMIZABLE_SETTINGS, EnvSettings
 from ..physics.simulator import FluidRollSimulator, Snapshot
 from .registry import make_task
 from .tasks import Robots, Task
@@ -37,25 +44,43 @@ class FluidRollCore:
         num_robots: batch size N.
         params: the nominal `FluidRollParams` (or a mapping of field overrides).
         task: the `Task`, or its name in the registry (default ``"distance"``).
-        randomize: domain randomisation: None, ``"standard"`` or a dict of field ranges (see
-            `fluidroll_env.physics.params.randomization_ranges`); each robot draws its
-            parameters at every reset from the generator it is reset with.
+        randomize: domain randomisation: None, ``"standard"`` or a dict of ranges of
+            `FluidRollParams` fields (see `fluidroll_env.physics.params.randomization_ranges`)
+            and of the hardware settings in `RANDOMIZABLE_SETTINGS` (latency, motor and sensor
+            constants); each robot draws its values at every reset from the generator it is
+            reset with.
         settings: the `EnvSettings`.
+        hardware: keep the simulator's hardware state even with no hardware setting on
+            (default: when a setting or the randomisation needs it).
 
     Attributes: ``sim`` (the `FluidRollSimulator`), ``task``, ``settings``, ``robots`` (what the
     task sees), ``observation_names``, ``observation_low``, ``observation_high``.
     """
 
     def __init__(self, num_robots: int, *, params=None, task: Task | str | None = None, randomize=None,
-                 settings: EnvSettings | None = None):
+                 settings: EnvSettings | None = None, hardware: bool | None = None):
         self.task = make_task(task)
-        self.sim = FluidRollSimulator(num_robots, params, settings, task_state_size=len(self.task.variables))
-        self.randomize = randomization_ranges(randomize, self.sim.params)
+        settings = settings if settings is not None else EnvSettings()
+        if not isinstance(settings, EnvSettings):
+            raise ValueError(f"settings must be an EnvSettings, got {settings!r}")
+        drawn = {} if not isinstance(randomize, Mapping) else {
+            k: v for k, v in randomize.items() if k in RANDOMIZABLE_SETTINGS}
+        if hardware is None:
+            hardware = settings.uses_hardware or bool(drawn)
+        self.sim = FluidRollSimulator(num_robots, params, settings, task_state_size=len(self.task.variables),
+                                      hardware=hardware)
+        self.randomize = tuple(sorted(
+            randomization_ranges(randomize, self.sim.params, others=RANDOMIZABLE_SETTINGS)
+            + hardware_ranges(drawn, settings)))
         self.robots = Robots(self.sim)
-        self.observation_names = OBSERVATION_NAMES + tuple(self.task.extra_observations)
-        self.observation_low = np.concatenate([OBSERVATION_LOW, self.task.extra_low]).astype(np.float32)
-        self.observation_high = np.concatenate([OBSERVATION_HIGH, self.task.extra_high]).astype(np.float32)
-        self._obs = np.zeros((self.num_robots, STATE_SIZE), dtype=np.float32)
+        sensors = settings.observation == "sensors"
+        names, low, high = ((SENSOR_OBSERVATION_NAMES, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH) if sensors
+                            else (OBSERVATION_NAMES, OBSERVATION_LOW, OBSERVATION_HIGH))
+        self.observation_names = names + tuple(self.task.extra_observations)
+        self.observation_low = np.concatenate([low, self.task.extra_low]).astype(np.float32)
+        self.observation_high = np.concatenate([high, self.task.extra_high]).astype(np.float32)
+        self._obs = np.zeros((self.num_robots, len(names)), dtype=np.float32)
+        self._state_obs = self._obs if not sensors else np.zeros((self.num_robots, STATE_SIZE), dtype=np.float32)
 
     @property
     def num_robots(self) -> int:
@@ -75,16 +100,17 @@ class FluidRollCore:
 
         ``options={"state": {...}}`` sets any of theta, theta_dot, gamma, gamma_dot (rad, rad/s)
         exactly; the others take their rest values and no noise is drawn. With randomisation,
-        the robot's parameters are drawn first, then the start noise, then the task variables.
+        the robot's parameters are drawn first, then the start noise, then the task variables,
+        and with ``observation="sensors"`` the seed of the sensor noise and the gyro's bias.
         """
         state_opts = parse_reset_options(options)
         if self.randomize:
             lows = [low for _, low, _ in self.randomize]
             highs = [high for _, _, high in self.randomize]
-            values = rng.uniform(lows, highs)
-            self.sim.set_row_params(
-                row, self.sim.params.replace(**{name: float(v) for (name, _, _), v in zip(self.randomize, values)})
-            )
+            values = {name: float(v) for (name, _, _), v in zip(self.randomize, rng.uniform(lows, highs))}
+            drawn = {k: values.pop(k) for k in list(values) if k in RANDOMIZABLE_SETTINGS}
+            self.sim.set_row_params(row, self.sim.params.replace(**values),
+                                    self.settings.replace(**drawn) if drawn else None)
         start = rest_state()
         if state_opts is None:
             scale = self.settings.reset_noise_scale
@@ -98,6 +124,10 @@ class FluidRollCore:
                     start[column] = state_opts[key]
         self.sim.start_row(row, start)
         self.sim.task_state[row] = self.task.sample(rng, self.robots, row)
+        if self.settings.observation == "sensors":  # the noise's seed, and the gyro's bias of the episode
+            seed = rng.integers(0, 2**64, dtype=np.uint64)
+            bias = rng.standard_normal() * self.sim.hardware.row_settings[row].gyro_bias
+            self.sim.start_sensors([row], [seed], [bias])
 
     def step(self, actions: np.ndarray):
         """Advance every robot by one control step.
@@ -119,12 +149,32 @@ class FluidRollCore:
 
     # -- views ---------------------------------------------------------------------------
     def observations(self) -> np.ndarray:
-        """(N, obs_dim) float32 observations, clipped to the declared bounds."""
-        observe(self.sim.states, self.sim.param_matrix, self._obs)
+        """(N, obs_dim) float32 observations, clipped to the declared bounds.
+
+        The state observation, or with ``observation="sensors"`` the sensor observation
+        (`fluidroll_env.physics.sensors`), then the task's entries.
+        """
+        if self.settings.observation == "sensors":
+            h = self.sim.hardware
+            observe_sensors(h.readings, h.commands, h.matrix, self.sim.param_matrix, self._obs)
+        else:
+            observe(self.sim.states, self.sim.param_matrix, self._obs)
+        return self._with_extras(self._obs)
+
+    def state_observations(self) -> np.ndarray:
+        """(N, 7 + task entries) float32 state observations, whatever the env observes.
+
+        What a controller with full knowledge of the robot sees (planners, the warm start of
+        ``optimal``); the same as `observations` with ``observation="state"``.
+        """
+        observe(self.sim.states, self.sim.param_matrix, self._state_obs)
+        return self._with_extras(self._state_obs)
+
+    def _with_extras(self, base: np.ndarray) -> np.ndarray:
         if not self.task.extra_observations:
-            return self._obs.copy()
+            return base.copy()
         extras = np.clip(self.task.observation_extras(self.robots), self.task.extra_low, self.task.extra_high)
-        return np.concatenate([self._obs, extras.astype(np.float32)], axis=1)
+        return np.concatenate([base, extras.astype(np.float32)], axis=1)
 
     def info(self, row: int) -> dict:
         """The physical diagnostics of one robot and the task's quantities, as Python scalars."""
@@ -132,9 +182,13 @@ class FluidRollCore:
         for key, value in self.task.info(self.robots).items():
             info[key] = value[row].item()
         if self.randomize:
-            params = self.sim.row_params[row]
-            info["randomized"] = {name: getattr(params, name) for name, _, _ in self.randomize}
+            info["randomized"] = {name: self._drawn(name, row) for name, _, _ in self.randomize}
         return info
+
+    def _drawn(self, name: str, row: int) -> float:
+        """The value robot ``row`` drew for parameter or setting ``name``."""
+        source = self.sim.hardware.row_settings[row] if name in RANDOMIZABLE_SETTINGS else self.sim.row_params[row]
+        return getattr(source, name)
 
     def infos(self) -> dict:
         """The diagnostics of all robots and the task's quantities, as a dict of (N,) arrays."""
@@ -142,7 +196,7 @@ class FluidRollCore:
         infos.update(self.task.info(self.robots))
         if self.randomize:
             infos["randomized"] = {
-                name: np.array([getattr(p, name) for p in self.sim.row_params]) for name, _, _ in self.randomize
+                name: np.array([self._drawn(name, i) for i in range(self.num_robots)]) for name, _, _ in self.randomize
             }
         return infos
 
@@ -162,7 +216,8 @@ class FluidRollCore:
         With as many robots it starts as a copy of this core's state.
         """
         n = self.num_robots if num_robots is None else num_robots
-        other = FluidRollCore(n, params=self.sim.params, task=self.task, settings=self.settings)
+        other = FluidRollCore(n, params=self.sim.params, task=self.task, settings=self.settings,
+                              hardware=self.sim.hardware is not None)
         if n == self.num_robots:
             other.restore(self.snapshot())
         return other

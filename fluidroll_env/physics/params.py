@@ -227,13 +227,16 @@ efficiency of the motor's ball screw, each drawn uniformly within ±10 % of its 
 (the efficiency capped at its limit, 1)."""
 
 
-def randomization_ranges(spec, params: FluidRollParams) -> tuple[tuple[str, float, float], ...]:
+def randomization_ranges(spec, params: FluidRollParams, others: tuple[str, ...] = ()
+                         ) -> tuple[tuple[str, float, float], ...]:
     """Validate a domain-randomisation spec; returns ``((field, low, high), ...)`` sorted by field.
 
     ``spec`` is None (no randomisation), ``"standard"`` (`STANDARD_RANDOMIZATION`), or a mapping
     from `FluidRollParams` field names to either a ``(low, high)`` pair of absolute values or a
-    number f in [0, 1), meaning ±f relative to the nominal value in ``params``. Raises
-    ``ValueError`` naming the field for an unknown name or a range that yields invalid parameters.
+    number f in [0, 1), meaning ±f relative to the nominal value in ``params``. Names in
+    ``others`` (the env settings that can be drawn too) are left to their own validation.
+    Raises ``ValueError`` naming the field for an unknown name or a range that yields invalid
+    parameters.
     """
     if spec is None:
         return ()
@@ -246,8 +249,11 @@ def randomization_ranges(spec, params: FluidRollParams) -> tuple[tuple[str, floa
     numeric = [name for name in FluidRollParams.field_names() if name not in MODEL_SWITCHES]
     ranges = []
     for name in sorted(spec):
+        if name in others:
+            continue
         if name not in numeric:
-            raise ValueError(f"randomize: unknown parameter {name!r}; valid parameters: {', '.join(numeric)}")
+            raise ValueError(f"randomize: unknown parameter {name!r}; valid parameters: "
+                             f"{', '.join([*numeric, *others])}")
         value = spec[name]
         nominal = getattr(params, name)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
