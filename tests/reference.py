@@ -48,19 +48,26 @@ def symbols(**overrides) -> dict:
 
 def rhs(t, x, torque, stroke, c):
     """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from the model specification."""
-    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x
+    k_rod = 2.0 * math.pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
+    sign_T = 1.0 if torque >= 0 else -1.0
+    return [*body_rhs(x, abs(torque), sign_T, stroke, c), x[5], stroke * k_rod * abs(torque)]
+
+
+def body_rhs(x, pump_torque, sign_T, stroke, c):
+    """d/dt of (θ, θ̇, γ, γ̇) when the screw is driven with ``pump_torque`` and the valves send the flow
+    in direction ``sign_T``; ``x`` holds (θ, θ̇, γ, γ̇, D_L, V_L)."""
+    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x[:6]
     pi = math.pi
     A_c = pi * (c["R"] - c["r"]) ** 2
     v_c = 4.0 * pi * (c["R"] - c["r"]) ** 3 / 3.0
     m_app = c["m_c"] - c["rho"] * v_c
     A_cl = pi * c["D_2"] ** 2 / 4.0 if stroke > 0 else pi * (c["D_2"] ** 2 - c["D_1"] ** 2) / 4.0
     A_il = pi * c["D_il"] ** 2 / 4.0
-    k_rod = 2.0 * pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
 
     V_cl = abs(v_rod)
     V_il = V_cl * A_cl / A_il
     V_p = V_il * A_il / A_c
-    P_cl = 2.0 * pi * abs(torque) * c["eta"] / (c["lead"] * A_cl)
+    P_cl = 2.0 * pi * pump_torque * c["eta"] / (c["lead"] * A_cl)
     P_il = P_cl + c["rho"] / 2.0 * (V_cl**2 - V_il**2)
     Re_il = c["L_IL"] * V_il * c["rho"] / c["mu"]
     f_il = 0.316 / max(Re_il, c["Re_min"]) ** 0.25
@@ -76,7 +83,6 @@ def rhs(t, x, torque, stroke, c):
         k_loss = f_p * L_eff / (c["D_c"] * c["g"]) + c["C_D"] * c["rho"] * A_c
     else:
         k_loss = f_p * L_eff * c["rho"] * A_c / c["D_c"] + c["C_D"] * c["rho"] * A_c
-    sign_T = 1.0 if torque >= 0 else -1.0
     tau = -sign_T * c["r"] * P_p * A_c - 0.5 * c["r"] ** 3 * k_loss * gamma_dot * abs(gamma_dot)
 
     phi = theta + gamma
@@ -89,7 +95,7 @@ def rhs(t, x, torque, stroke, c):
     N21 = m_c * R * r * (gamma_dot + theta_dot) ** 2 * sn
     G = m_app * c["g"] * r * sn
     acc = np.linalg.solve(np.array([[M11, M12], [M21, M22]]), np.array([tau - G, -N21 - G]))
-    return [theta_dot, acc[0], gamma_dot, acc[1], v_rod, stroke * k_rod * abs(torque)]
+    return [theta_dot, acc[0], gamma_dot, acc[1]]
 
 
 def _run_interval(x, stroke, torque, t0, t1, c, n_top):

@@ -65,7 +65,7 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
     work_mass = hw[H_SCREW_SPEED_GAIN] / k_rod  # m_L (1 + μ_L) / η: shaft work per ½ Δ(w²)
     voltage = abs(command)
     drive = 1.0 if command >= 0.0 else -1.0
-    h = min(h_max, 0.5 / lag_rate) if lag_rate > 0.0 else h_max  # resolve the lag's transient
+    h = min(h_max, 1.0 / (3.0 * lag_rate)) if lag_rate > 0.0 else h_max  # resolve the lag's transient
     v = lag if lag_rate > 0.0 else voltage
     stroke_length = p[P_STROKE_LENGTH]
     th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
