@@ -12,7 +12,14 @@ this one process so that their ratios are comparable:
   ``SyncVectorEnv`` over the single env at N = 64;
 * the SB3 adapter (``FluidRollVecEnv``) at N = 64 and 1024;
 * the accuracy of θ and γ at 4 s against the scipy reference (DOP853, rtol 1e-12,
-  exact reversal events) for every model variant.
+  exact reversal events) for every model variant;
+* the prototype's options side by side (``--options-only`` runs just this part): the vector
+  env at N = 4096 and the single env with every option off (``FluidRoll-v0``), with every
+  option on (the DC motor, the sensors with their noise, a latency of 25 ms, which splits
+  each step), with those plus a 5 ms motor lag, and ``FluidRollPrototype-v0`` (every option
+  on, and its physics and hardware drawn per episode). The configurations are measured in
+  turn, ``--repeats`` rounds, and the best of each is kept, so that they share the machine's
+  load; the ratios to "off" are the figures of docs/prototype.md.
 """
 
 from __future__ import annotations
@@ -110,12 +117,67 @@ def accuracy_rows() -> list[tuple[str, str, float, float]]:
     return rows
 
 
+OPTION_CONFIGS = {
+    "every option off (FluidRoll-v0)": ("FluidRoll-v0", {}),
+    "every option on (DC motor, sensors, 25 ms latency)": (
+        "FluidRoll-v0", {"motor": "dc", "observation": "sensors", "action_delay": 0.025}),
+    "every option on, and a 5 ms motor lag": (
+        "FluidRoll-v0", {"motor": "dc", "observation": "sensors", "action_delay": 0.025, "motor_time_constant": 0.005}),
+    "FluidRollPrototype-v0 (every option on, drawn per episode)": ("FluidRollPrototype-v0", {}),
+}
+"""The configurations of the options' comparison: env id and keyword arguments."""
+
+
+def option_rates(steps: int, repeats: int, num_envs: int = 4096) -> dict:
+    """Env-steps/s of the vector env (``num_envs``) and of the single env for each of `OPTION_CONFIGS`.
+
+    Every round measures every configuration once, in turn; the best round of each is kept.
+    Episodes end and autoreset as in training (every 200 steps).
+    """
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 1)).astype(np.float32)
+    vector_steps = 250  # one autoreset of every sub-env
+    made = {}
+    for name, (env_id, kwargs) in OPTION_CONFIGS.items():
+        envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+        envs.reset(seed=0)
+        vector_rate(envs, num_envs, 3)  # compile and warm up
+        single = gym.make(env_id, **kwargs)
+        single_env_rate(single, actions[:500])
+        made[name] = (envs, single)
+    best = {name: [0.0, 0.0] for name in OPTION_CONFIGS}
+    for _ in range(repeats):
+        for name, (envs, single) in made.items():
+            best[name][0] = max(best[name][0], vector_rate(envs, num_envs, vector_steps))
+            best[name][1] = max(best[name][1], single_env_rate(single, actions)[0])
+    for envs, single in made.values():
+        envs.close()
+        single.close()
+    return best
+
+
+def print_option_rates(rates: dict, num_envs: int = 4096) -> None:
+    off_vector, off_single = next(iter(rates.values()))
+    print(f"| configuration | vector env N = {num_envs} (env-steps/s) | × off | single env (env-steps/s) | × off |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for name, (vector, single) in rates.items():
+        print(f"| {name} | {vector:,.0f} | {vector / off_vector:.2f} | {single:,.0f} | {single / off_single:.2f} |")
+    print()
+    print("bars: every option on keeps >= 0.70x (vector env) and >= 0.80x (single env) of every option off")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000, help="single-env steps per measurement")
     parser.add_argument("--repeats", type=int, default=3, help="measurements per figure (the best is kept)")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the comparison with the scipy reference")
+    parser.add_argument("--options-only", action="store_true", help="only the prototype options' comparison")
     args = parser.parse_args(argv)
+
+    if args.options_only:
+        print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
+        print()
+        print_option_rates(option_rates(args.steps, args.repeats))
+        return
 
     actions = action_sequence(args.steps)
     fluid = gym.make("FluidRoll-v0")
@@ -153,6 +215,10 @@ def main(argv=None) -> None:
     print()
     print(f"single env / Pendulum-v1: {fluid_rate / pendulum_rate:.2f}x (bar: 0.5x)")
     print(f"vector env N=1024 / SyncVectorEnv N=64: {vec_rates[1024] / sync_rate:.1f}x (bar: 20x)")
+    print()
+    print("The prototype's options (docs/prototype.md):")
+    print()
+    print_option_rates(option_rates(args.steps, args.repeats))
     if not args.no_accuracy:
         print()
         print("Accuracy at 4 s against the scipy reference (max over const 0.25, const 0.35 mN·m and random actions):")

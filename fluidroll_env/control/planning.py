@@ -95,9 +95,11 @@ def rollout_returns(env, start: Snapshot, actions: np.ndarray, horizon: int,
 
 
 def closed_loop_actions(env, controller: Controller, start: Snapshot, horizon: int) -> tuple[np.ndarray, float]:
-    """Run ``controller`` from ``start`` (one row) on a clone of the env's core.
+    """Run ``controller`` from ``start`` (one row) on a clone of the env's core, with full knowledge.
 
-    Returns the (horizon,) actions it applied (float32 values) and the return. The env
+    The controller is fed the state observation (`FluidRollCore.state_observations`), even
+    where the env observes its sensors: this is planning on the model, not acting on the
+    robot. Returns the (horizon,) actions it applied (float32 values) and the return. The env
     itself is not touched, and the actions replayed in the env give the same return.
     """
     core = core_of(env).clone(1)
@@ -107,7 +109,7 @@ def closed_loop_actions(env, controller: Controller, start: Snapshot, horizon: i
     total = 0.0
     for k in range(horizon):
         info = core.info(0)
-        a = as_float32_actions(np.asarray(controller.act(core.observations()[0], info)).reshape(1))
+        a = as_float32_actions(np.asarray(controller.act(core.state_observations()[0], info)).reshape(1))
         actions[k] = a[0]
         rewards, terminated, _, failed = core.step(a)
         if failed[0]:

@@ -6,6 +6,8 @@
 ``const:best``         the constant torque that rolls farthest on the episodes (`BestConstantTorque`)
 ``paper-exp``          the paper's T_m = 0.3 e^(−t/4) mN·m (`PaperExponential`)
 ``pd[:k=v,...]``       feedback on the core's absolute angle, the task's outer loop (`PDController`)
+``pd-estimator[:...]`` the same on the state a particle filter estimates from the sensors (``particles=``)
+``pd-raw[:k=v,...]``   the same on the raw sensor readings
 ``optimal[:k=v,...]``  cross-entropy trajectory optimisation on the model (`TrajectoryOptimizer`)
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
@@ -32,7 +34,7 @@ PD_GAINS = tuple(dict.fromkeys(name for task in TASKS.values() for name in task.
 
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
-    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]",
+    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]", "pd-estimator[:...,particles=..]", "pd-raw[:...]",
     "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..]", "<model>.zip", "<algo>:<model>.zip",
     "<run folder>",
 )
@@ -92,10 +94,16 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         except ValueError:
             raise ValueError(f"controller {spec!r}: const needs a torque in mN·m or 'best', got {arg!r}") from None
         return ConstantTorque(value)
-    if kind == "pd":
-        opts = _options(spec, arg, {"kp": float, "kd": float, **dict.fromkeys(PD_GAINS, float)})
+    if kind in ("pd", "pd-estimator", "pd-raw"):
+        allowed = {"kp": float, "kd": float, **dict.fromkeys(PD_GAINS, float)}
+        if kind == "pd-estimator":
+            allowed.update(particles=int, seed=int)
+        opts = _options(spec, arg, allowed)
         renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
-        ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
+        source = {"pd": "state", "pd-estimator": "estimator", "pd-raw": "raw"}[kind]
+        if kind == "pd-estimator":
+            opts.setdefault("seed", seed)
+        ctrl = PDController(source=source, **{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
     if kind == "optimal":

@@ -15,9 +15,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..physics.dynamics import GAMMA, GAMMA_DOT, STATE_SIZE, THETA, THETA_DOT, rest_state
-from ..physics.hardware import hardware_ranges
+from ..physics.hardware import drawn_settings, hardware_ranges
 from ..physics.observation import OBSERVATION_HIGH, OBSERVATION_LOW, OBSERVATION_NAMES, observe
-from ..physics.params import randomization_ranges
+from ..physics.params import drawn_params, randomization_ranges
 from ..physics.sensors import (
     SENSOR_OBSERVATION_HIGH,
     SENSOR_OBSERVATION_LOW,
@@ -72,6 +72,12 @@ class FluidRollCore:
         self.randomize = tuple(sorted(
             randomization_ranges(randomize, self.sim.params, others=RANDOMIZABLE_SETTINGS)
             + hardware_ranges(drawn, settings)))
+        self._lows = np.array([low for _, low, _ in self.randomize])
+        self._highs = np.array([high for _, _, high in self.randomize])
+        self._hardware_drawn = [name in RANDOMIZABLE_SETTINGS for name, _, _ in self.randomize]
+        self._drawn_names = [name for name, _, _ in self.randomize]
+        # The values each robot drew (nominal until its first reset), kept for the infos.
+        self.drawn = np.tile([self._drawn(name, 0) for name, _, _ in self.randomize], (self.num_robots, 1))
         self.robots = Robots(self.sim)
         sensors = settings.observation == "sensors"
         names, low, high = ((SENSOR_OBSERVATION_NAMES, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH) if sensors
@@ -105,12 +111,13 @@ class FluidRollCore:
         """
         state_opts = parse_reset_options(options)
         if self.randomize:
-            lows = [low for _, low, _ in self.randomize]
-            highs = [high for _, _, high in self.randomize]
-            values = {name: float(v) for (name, _, _), v in zip(self.randomize, rng.uniform(lows, highs))}
-            drawn = {k: values.pop(k) for k in list(values) if k in RANDOMIZABLE_SETTINGS}
-            self.sim.set_row_params(row, self.sim.params.replace(**values),
-                                    self.settings.replace(**drawn) if drawn else None)
+            # rng.uniform(lows, highs), without its overhead for array bounds: the same numbers, bit for bit.
+            self.drawn[row] = self._lows + (self._highs - self._lows) * rng.random(len(self._lows))
+            physics, hardware = {}, {}
+            for (name, _, _), value, is_hardware in zip(self.randomize, self.drawn[row].tolist(), self._hardware_drawn):
+                (hardware if is_hardware else physics)[name] = value
+            self.sim.set_row_params(row, drawn_params(self.sim.params, physics),
+                                    drawn_settings(self.settings, hardware) if hardware else None)
         start = rest_state()
         if state_opts is None:
             scale = self.settings.reset_noise_scale
@@ -156,7 +163,7 @@ class FluidRollCore:
         """
         if self.settings.observation == "sensors":
             h = self.sim.hardware
-            observe_sensors(h.readings, h.commands, h.matrix, self.sim.param_matrix, self._obs)
+            observe_sensors(h.state, h.matrix, self.sim.param_matrix, self._obs)
         else:
             observe(self.sim.states, self.sim.param_matrix, self._obs)
         return self._with_extras(self._obs)
@@ -182,7 +189,7 @@ class FluidRollCore:
         for key, value in self.task.info(self.robots).items():
             info[key] = value[row].item()
         if self.randomize:
-            info["randomized"] = {name: self._drawn(name, row) for name, _, _ in self.randomize}
+            info["randomized"] = dict(zip(self._drawn_names, self.drawn[row].tolist()))
         return info
 
     def _drawn(self, name: str, row: int) -> float:
@@ -195,9 +202,7 @@ class FluidRollCore:
         infos = self.sim.infos()
         infos.update(self.task.info(self.robots))
         if self.randomize:
-            infos["randomized"] = {
-                name: np.array([self._drawn(name, i) for i in range(self.num_robots)]) for name, _, _ in self.randomize
-            }
+            infos["randomized"] = {name: self.drawn[:, k].copy() for k, name in enumerate(self._drawn_names)}
         return infos
 
     # -- state -----------------------------------------------------------------------------

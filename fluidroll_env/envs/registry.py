@@ -11,11 +11,13 @@ import gymnasium as gym
 from gymnasium.envs.registration import register, registry
 
 from ..physics.settings import EnvSettings
-from .tasks import DistanceTask, GoalTask, SpeedTask, Task
+from .tasks import DistanceTask, GoalTask, PrototypeTask, SpeedTask, Task
+from .tasks.prototype import PROTOTYPE_RANDOMIZATION, PROTOTYPE_SETTINGS
 
 __all__ = ["TASKS", "ENV_IDS", "make_task", "register_envs", "fluidroll_spec", "fluidroll_ids", "VECTOR_ENTRY_POINT"]
 
-TASKS: dict[str, type[Task]] = {"distance": DistanceTask, "speed": SpeedTask, "goal": GoalTask}
+TASKS: dict[str, type[Task]] = {"distance": DistanceTask, "speed": SpeedTask, "goal": GoalTask,
+                                "prototype": PrototypeTask}
 """Task classes by name (the ``task=`` argument of every env class)."""
 
 ENV_IDS: dict[str, dict] = {
@@ -23,6 +25,7 @@ ENV_IDS: dict[str, dict] = {
     "FluidRollSpeed-v0": {"task": "speed"},
     "FluidRollGoal-v0": {"task": "goal"},
     "FluidRollRandom-v0": {"task": "distance", "randomize": "standard"},
+    "FluidRollPrototype-v0": {"task": "prototype", "randomize": PROTOTYPE_RANDOMIZATION, **PROTOTYPE_SETTINGS},
 }
 """The registered env ids and their keyword arguments."""
 

@@ -5,7 +5,8 @@ sensors; see its table) and the constants they need from `FluidRollParams` into 
 whose entries are named by the ``H_*`` index constants below. The simulator keeps one row
 per robot (`FluidRollSimulator.hardware`), so that ``randomize`` can draw these settings per
 robot and episode like the physical parameters. Every entry is read by a kernel of `motor`,
-`sensors` or `hardware_state`.
+`sensors` or `hardware_state`. The ``S_*`` constants name the columns of the matrix that holds
+each robot's hardware *state* (delay line, lag, energies, bias, sensor readings).
 """
 
 from __future__ import annotations
@@ -15,9 +16,15 @@ import math
 import numpy as np
 
 from .params import FluidRollParams
-from .settings import RANDOMIZABLE_SETTINGS, EnvSettings, delay_split
+from .settings import (
+    MAX_ACTION_DELAY_STEPS,
+    MAX_SENSOR_DELAY_STEPS,
+    RANDOMIZABLE_SETTINGS,
+    EnvSettings,
+    delay_split,
+)
 
-__all__ = ["hardware_vector", "N_HARDWARE_PARAMETERS", "hardware_ranges"]
+__all__ = ["hardware_vector", "N_HARDWARE_PARAMETERS", "hardware_ranges", "drawn_settings"]
 
 H_DELAY_STEPS = 0  # whole control steps k of the action latency (k + f) dt
 H_DELAY_FRACTION = 1  # its fraction f of a step, 0 ≤ f < 1
@@ -34,11 +41,24 @@ H_GRAVITY = 11  # g (m/s²), for the accelerometer
 N_HARDWARE_PARAMETERS = 12
 """Length of the hardware vector."""
 
+# Columns of the hardware *state* matrix (`hardware_state.HardwareState.state`), one row per robot.
+COMMAND_SLOTS = MAX_ACTION_DELAY_STEPS + 2  # the newest command and those of the longest latency's steps
+READING_SLOTS = MAX_SENSOR_DELAY_STEPS + 1  # the newest reading and those of the longest sensor latency
+READING_SIZE = 6  # entries of one sensor reading (`sensors.READING_NAMES`)
+S_COMMANDS = 0  # the commands issued, newest first (COMMAND_SLOTS columns)
+S_LAG = S_COMMANDS + COMMAND_SLOTS  # the DC motor's applied voltage fraction
+S_PREV_THETA_DOT = S_LAG + 1  # θ̇ at the previous control instant (rad/s)
+S_ELECTRICAL = S_PREV_THETA_DOT + 1  # the motor's electrical energy in the last step (J)
+S_MECHANICAL = S_ELECTRICAL + 1  # the motor's mechanical work in the last step (J)
+S_BIAS = S_MECHANICAL + 1  # the gyro's bias of the episode (rad/s)
+S_READINGS = S_BIAS + 1  # the sensor readings, newest first (READING_SLOTS × READING_SIZE columns)
+STATE_COLUMNS = S_READINGS + READING_SLOTS * READING_SIZE
+
 
 def hardware_vector(settings: EnvSettings, params: FluidRollParams) -> np.ndarray:
     """The (`N_HARDWARE_PARAMETERS`,) float64 vector of one robot's hardware settings."""
     s = settings
-    v = np.full(N_HARDWARE_PARAMETERS, np.nan)
+    v = [math.nan] * N_HARDWARE_PARAMETERS  # a list, turned into an array once
     v[H_DELAY_STEPS], v[H_DELAY_FRACTION] = delay_split(s.action_delay, s.dt)
     v[H_STALL_TORQUE] = 0.0 if s.stall_torque is None else s.stall_torque
     v[H_NO_LOAD_SPEED] = s.no_load_speed
@@ -50,6 +70,7 @@ def hardware_vector(settings: EnvSettings, params: FluidRollParams) -> np.ndarra
     v[H_ENCODER_RESOLUTION] = s.encoder_resolution
     v[H_SENSOR_DELAY_STEPS] = round(s.sensor_delay / s.dt)  # readings exist at control instants only
     v[H_GRAVITY] = params.gravity
+    v = np.array(v, dtype=np.float64)
     if np.isnan(v).any():  # an index constant without its entry
         raise AssertionError(f"hardware vector entries {np.flatnonzero(np.isnan(v)).tolist()} were not filled")
     return v
@@ -92,3 +113,14 @@ def hardware_ranges(spec: dict, settings: EnvSettings) -> tuple[tuple[str, float
                 ) from None
         ranges.append((name, low, high))
     return tuple(ranges)
+
+
+def drawn_settings(settings: EnvSettings, values: dict) -> EnvSettings:
+    """``settings`` with the fields in ``values`` changed to floats drawn within ranges `hardware_ranges` accepted.
+
+    Every rule on these settings holds on a whole range when it holds at its ends, so the draws
+    are valid by construction and not validated again (the per-episode path of ``randomize``).
+    """
+    out = object.__new__(type(settings))
+    out.__dict__.update(settings.__dict__, **values)  # a frozen dataclass: no __init__, no validation
+    return out

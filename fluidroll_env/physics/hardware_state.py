@@ -2,21 +2,21 @@
 
 When any prototype option is on (`EnvSettings.uses_hardware`, or ``randomize`` draws a
 hardware setting), the simulator keeps a `HardwareState` beside the physical state and steps
-with `step_rows_hardware` instead of the paper's plain loop. Per robot it holds:
+with `step_rows_hardware` instead of the paper's plain loop. Per robot it holds, in one float
+matrix whose columns the ``S_*`` constants of `fluidroll_env.physics.hardware` name:
 
-* ``matrix``: the hardware vector (`fluidroll_env.physics.hardware`), one row per robot;
-* ``commands``: the commands issued, newest first; the delay line of the action latency. A
-  latency of (k + f) dt applies, during a step, the command of k + 1 steps ago for the first
-  f dt and the command of k steps ago for the rest, each exactly over its part of the step.
-  It starts at zero after a reset, so the held commands start at zero torque;
-* ``lag``: the DC motor's applied voltage fraction (its first-order lag's state);
-* ``prev_theta_dot``: θ̇ at the previous control instant (the accelerometer's input);
-* ``energy``: the DC motor's electrical energy and mechanical work in the last step (J);
-* ``rng``: the sensors' noise generator (one uint64 per robot), ``bias`` the gyro's bias of
-  the episode (rad/s), ``readings`` the latest sensor readings, newest first.
+* the commands issued, newest first: the delay line of the action latency. A latency of
+  (k + f) dt applies, during a step, the command of k + 1 steps ago for the first f dt and the
+  command of k steps ago for the rest, each exactly over its part of the step. It starts at
+  zero after a reset, so the held commands start at zero torque;
+* the DC motor's applied voltage fraction (its first-order lag's state);
+* θ̇ at the previous control instant (the accelerometer's input);
+* the DC motor's electrical energy and mechanical work in the last step (J);
+* the gyro's bias of the episode (rad/s) and the latest sensor readings, newest first;
 
-All of it is part of the simulator's snapshots (`HardwareSnapshot`), so that planners and
-estimators step exact copies, noise included.
+beside it ``matrix``, the hardware vector of each robot, and ``rng``, the sensors' noise
+generator (one uint64 per robot). All of it is part of the simulator's snapshots
+(`HardwareSnapshot`), so that planners and estimators step exact copies, noise included.
 """
 
 from __future__ import annotations
@@ -27,19 +27,34 @@ import numpy as np
 from numba import njit
 
 from .dynamics import KERNEL_OPTIONS, STATE_SIZE, THETA, THETA_DOT
-from .hardware import H_DELAY_FRACTION, H_DELAY_STEPS, hardware_vector
+from .hardware import (
+    COMMAND_SLOTS,
+    H_DELAY_FRACTION,
+    H_DELAY_STEPS,
+    READING_SIZE,
+    READING_SLOTS,
+    S_BIAS,
+    S_COMMANDS,
+    S_ELECTRICAL,
+    S_LAG,
+    S_MECHANICAL,
+    S_PREV_THETA_DOT,
+    S_READINGS,
+    STATE_COLUMNS,
+    hardware_vector,
+)
 from .integrate import advance_one
 from .motor import advance_dc
 from .params import FluidRollParams
-from .sensors import N_READINGS, start_readings, take_reading
-from .settings import MAX_ACTION_DELAY_STEPS, MAX_SENSOR_DELAY_STEPS, EnvSettings
+from .sensors import start_readings, take_reading
+from .settings import EnvSettings
 
-__all__ = ["HardwareState", "HardwareSnapshot", "step_rows_hardware", "COMMAND_SLOTS", "READING_SLOTS"]
+__all__ = ["HardwareState", "HardwareSnapshot", "step_rows_hardware", "DC_MOTOR", "SENSORS"]
 
-COMMAND_SLOTS = MAX_ACTION_DELAY_STEPS + 2
-"""Commands the delay line holds: the newest and those of the longest latency's steps."""
-READING_SLOTS = MAX_SENSOR_DELAY_STEPS + 1
-"""Sensor readings kept: the newest and those of the longest sensor latency."""
+DC_MOTOR = 1
+"""Flag of `step_rows_hardware`: the DC motor (else the ideal torque source)."""
+SENSORS = 2
+"""Flag of `step_rows_hardware`: take a sensor reading after each step."""
 
 
 @njit(**KERNEL_OPTIONS)
@@ -53,84 +68,81 @@ def _advance_command(state, lag, command, duration, max_torque, p, hw, dc, metho
 
 
 @njit(**KERNEL_OPTIONS)
-def step_rows_hardware(states, actions, params, passes, prev_theta, time, circulations, motor_torque, hw, commands,
-                       lag, prev_theta_dot, energy, rng, bias, readings, max_torque, dt, dc, sensors, method, h_max,
-                       rtol, atol):
+def step_rows_hardware(states, actions, params, passes, prev_theta, time, circulations, motor_torque, hw, hw_state,
+                       rng, max_torque, dt, flags, method, h_max, rtol, atol):
     """One control step of every robot through its delay line, motor and sensors (the simulator's inner loop).
 
-    ``motor_torque`` receives the mean signed motor torque over the step (N·m). A robot whose
-    integration fails is left exactly as it was (state, delay line, lag, clock, readings), with
-    ``passes`` −1.
+    ``flags`` combines `DC_MOTOR` and `SENSORS`. ``motor_torque`` receives the mean signed motor
+    torque over the step (N·m). A robot whose integration fails is left exactly as it was
+    (state, delay line, lag, clock, readings), with ``passes`` −1.
     """
+    dc = (flags & DC_MOTOR) != 0
+    sensors = (flags & SENSORS) != 0
     saved = np.empty(STATE_SIZE)
-    last = commands.shape[1] - 1
+    last = S_COMMANDS + COMMAND_SLOTS - 1
     for i in range(states.shape[0]):
         state = states[i]
+        row = hw_state[i]
         for j in range(STATE_SIZE):
             saved[j] = state[j]
-        oldest = commands[i, last]
-        for j in range(last, 0, -1):
-            commands[i, j] = commands[i, j - 1]
-        commands[i, 0] = actions[i]
-        k = int(hw[i, H_DELAY_STEPS])
+        oldest = row[last]
+        for j in range(last, S_COMMANDS, -1):
+            row[j] = row[j - 1]
+        row[S_COMMANDS] = actions[i]
+        k = S_COMMANDS + int(hw[i, H_DELAY_STEPS])
         first = hw[i, H_DELAY_FRACTION] * dt
-        row, row_hw = params[i], hw[i]
+        p, h = params[i], hw[i]
         if first > 0.0:  # the older command for the first part of the step, then the newer one
-            n1, lag1, imp1, el1, mech1 = _advance_command(state, lag[i], commands[i, k + 1], first, max_torque, row,
-                                                          row_hw, dc, method, h_max, rtol, atol)
+            n1, lag1, imp1, el1, mech1 = _advance_command(state, row[S_LAG], row[k + 1], first, max_torque, p, h, dc,
+                                                          method, h_max, rtol, atol)
             n2, lag2, imp2, el2, mech2 = -1, lag1, 0.0, 0.0, 0.0
             if n1 >= 0:
-                n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, commands[i, k], dt - first, max_torque,
-                                                              row, row_hw, dc, method, h_max, rtol, atol)
+                n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, row[k], dt - first, max_torque, p, h, dc,
+                                                              method, h_max, rtol, atol)
             ok = n1 >= 0 and n2 >= 0
             total, new_lag, impulse, electrical, mechanical = n1 + n2, lag2, imp1 + imp2, el1 + el2, mech1 + mech2
         else:
             total, new_lag, impulse, electrical, mechanical = _advance_command(
-                state, lag[i], commands[i, k], dt, max_torque, row, row_hw, dc, method, h_max, rtol, atol)
+                state, row[S_LAG], row[k], dt, max_torque, p, h, dc, method, h_max, rtol, atol)
             ok = total >= 0
         prev_theta[i] = saved[THETA]
-        if not ok:  # undo the step: the state, the delay line and the lag stay as they were
+        if not ok:  # undo the step: the state and the delay line stay as they were
             for j in range(STATE_SIZE):
                 state[j] = saved[j]
-            for j in range(last):
-                commands[i, j] = commands[i, j + 1]
-            commands[i, last] = oldest
+            for j in range(S_COMMANDS, last):
+                row[j] = row[j + 1]
+            row[last] = oldest
             passes[i] = -1
             motor_torque[i] = actions[i] * max_torque
             continue
         passes[i] = total
-        lag[i] = new_lag
+        row[S_LAG] = new_lag
         motor_torque[i] = impulse / dt
-        energy[i, 0] = electrical
-        energy[i, 1] = mechanical
+        row[S_ELECTRICAL] = electrical
+        row[S_MECHANICAL] = mechanical
         time[i] += dt
         circulations[i] += total
         if sensors:
-            take_reading(i, states, prev_theta_dot[i], hw, params, readings, rng, bias, dt)
-        prev_theta_dot[i] = state[THETA_DOT]
+            take_reading(i, states, row[S_PREV_THETA_DOT], hw, params, hw_state, rng, dt)
+        row[S_PREV_THETA_DOT] = state[THETA_DOT]
 
 
 @njit(**KERNEL_OPTIONS)
-def _start_sensor_rows(rows, states, hw, params, readings, rng, bias, dt):
+def _start_sensor_rows(rows, states, hw, params, hw_state, rng, dt):
     for i in rows:
-        start_readings(i, states, hw, params, readings, rng, bias, dt)
+        start_readings(i, states, hw, params, hw_state, rng, dt)
 
 
 @dataclass(frozen=True)
 class HardwareSnapshot:
-    """A copy of the hardware state of some robots (the arrays of `HardwareState`, one row per robot)."""
+    """A copy of the hardware state of some robots (`HardwareState`'s arrays, one row per robot)."""
 
     matrix: np.ndarray
-    commands: np.ndarray
-    lag: np.ndarray
-    prev_theta_dot: np.ndarray
-    energy: np.ndarray
+    state: np.ndarray
     rng: np.ndarray
-    bias: np.ndarray
-    readings: np.ndarray
     row_settings: tuple
 
-    ARRAYS = ("matrix", "commands", "lag", "prev_theta_dot", "energy", "rng", "bias", "readings")
+    ARRAYS = ("matrix", "state", "rng")
 
     def take(self, index) -> HardwareSnapshot:
         return HardwareSnapshot(*(getattr(self, f)[index] for f in self.ARRAYS),
@@ -146,25 +158,31 @@ class HardwareSnapshot:
 
 
 class HardwareState:
-    """The hardware arrays of N robots (see the module docstring), with their settings per robot.
+    """The hardware state of N robots (see the module docstring), with their settings per robot.
 
     Args:
         num_robots: N.
         settings: the env's `EnvSettings` (every robot's, until `set_row` gives one its own).
         params: the nominal `FluidRollParams`.
+
+    Attributes: ``matrix`` (N, `N_HARDWARE_PARAMETERS`) hardware vectors; ``state`` (N,
+    `STATE_COLUMNS`) the hardware state, with the views ``commands`` (N, 6), ``lag``,
+    ``prev_theta_dot``, ``energy`` (N, 2: electrical, mechanical), ``bias`` and ``readings``
+    (N, slots, 6); ``rng`` (N,) uint64; ``row_settings`` the `EnvSettings` of each robot.
     """
 
     def __init__(self, num_robots: int, settings: EnvSettings, params: FluidRollParams):
         n = num_robots
         self.row_settings = [settings] * n
         self.matrix = np.tile(hardware_vector(settings, params), (n, 1))
-        self.commands = np.zeros((n, COMMAND_SLOTS))
-        self.lag = np.zeros(n)
-        self.prev_theta_dot = np.zeros(n)
-        self.energy = np.zeros((n, 2))
+        self.state = np.zeros((n, STATE_COLUMNS))
         self.rng = np.zeros(n, dtype=np.uint64)
-        self.bias = np.zeros(n)
-        self.readings = np.zeros((n, READING_SLOTS, N_READINGS))
+        self.commands = self.state[:, S_COMMANDS:S_COMMANDS + COMMAND_SLOTS]
+        self.lag = self.state[:, S_LAG]
+        self.prev_theta_dot = self.state[:, S_PREV_THETA_DOT]
+        self.energy = self.state[:, S_ELECTRICAL:S_MECHANICAL + 1]
+        self.bias = self.state[:, S_BIAS]
+        self.readings = self.state[:, S_READINGS:].reshape(n, READING_SLOTS, READING_SIZE)
 
     def set_row(self, row: int, settings: EnvSettings, params: FluidRollParams) -> None:
         """Give robot ``row`` its own hardware settings (drawn by ``randomize``) for its physics ``params``."""
@@ -173,17 +191,15 @@ class HardwareState:
 
     def start_row(self, row: int, theta_dot: float) -> None:
         """A new episode of robot ``row``: no command held, no lag, no energy; θ̇(0) = ``theta_dot`` (rad/s)."""
-        self.commands[row] = 0.0
-        self.lag[row] = 0.0
-        self.prev_theta_dot[row] = theta_dot
-        self.energy[row] = 0.0
+        self.state[row, :S_BIAS] = 0.0
+        self.state[row, S_PREV_THETA_DOT] = theta_dot
 
     def start_sensors(self, rows, states: np.ndarray, param_matrix: np.ndarray, seeds, biases, dt: float) -> None:
         """Seed the noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` and take a first reading."""
         rows = np.asarray(rows, dtype=np.int64)
         self.rng[rows] = np.asarray(seeds, dtype=np.uint64)
-        self.bias[rows] = biases
-        _start_sensor_rows(rows, states, self.matrix, param_matrix, self.readings, self.rng, self.bias, dt)
+        self.state[rows, S_BIAS] = biases
+        _start_sensor_rows(rows, states, self.matrix, param_matrix, self.state, self.rng, dt)
 
     def snapshot(self, index: np.ndarray) -> HardwareSnapshot:
         return HardwareSnapshot(*(getattr(self, f)[index].copy() for f in HardwareSnapshot.ARRAYS),

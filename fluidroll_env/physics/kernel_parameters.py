@@ -56,7 +56,7 @@ def kernel_parameters(params: FluidRollParams) -> np.ndarray:
     rho, g, r, big_r, m_c = p.fluid_density, p.gravity, p.pipe_radius, p.body_radius, p.core_mass
     a_c = p.core_area
     pump_gain = 2.0 * math.pi * p.screw_efficiency / p.screw_lead
-    v = np.full(N_KERNEL_PARAMETERS, np.nan)
+    v = [math.nan] * N_KERNEL_PARAMETERS  # a list, turned into an array once: cheap at every randomised reset
     v[P_BODY_RADIUS] = big_r
     v[P_STROKE_LENGTH] = p.stroke_length
     v[P_REYNOLDS_MIN] = p.reynolds_min
@@ -87,6 +87,7 @@ def kernel_parameters(params: FluidRollParams) -> np.ndarray:
     v[P_IL_SPEED_RETRACT] = p.cylinder_area_retract / p.injection_line_area
     v[P_PIPE_SPEED_EXTEND] = p.cylinder_area_extend / a_c
     v[P_PIPE_SPEED_RETRACT] = p.cylinder_area_retract / a_c
+    v = np.array(v)
     if np.isnan(v).any():  # an index constant without its entry
         raise AssertionError(f"kernel parameter entries {np.flatnonzero(np.isnan(v)).tolist()} were not filled")
     v.setflags(write=False)

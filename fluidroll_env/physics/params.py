@@ -10,13 +10,14 @@ they can never go stale when a field is overridden.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FluidRollParams", "randomization_ranges", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES"]
+__all__ = ["FluidRollParams", "randomization_ranges", "drawn_params", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES"]
 
 PIPE_REYNOLDS_SPEEDS = ("core", "pump")
 HEAD_LOSS_FORMS = ("paper", "force")
@@ -107,24 +108,25 @@ class FluidRollParams:
     head_loss: str = "paper"
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name in MODEL_SWITCHES:
-                if not isinstance(value, str) or value not in MODEL_SWITCHES[f.name]:
+        for name in _FIELD_NAMES:
+            value = getattr(self, name)
+            if name in MODEL_SWITCHES:
+                if not isinstance(value, str) or value not in MODEL_SWITCHES[name]:
                     raise ValueError(
-                        f"FluidRollParams.{f.name} must be one of {MODEL_SWITCHES[f.name]}, got {value!r}"
+                        f"FluidRollParams.{name} must be one of {MODEL_SWITCHES[name]}, got {value!r}"
                     )
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"FluidRollParams.{f.name} must be a real number, got {value!r}")
+            if type(value) is not float:  # plain floats (the common case, and every randomised draw) pass at once
+                if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                    raise ValueError(f"FluidRollParams.{name} must be a real number, got {value!r}")
+                # Store plain floats so that params hash, compare and serialise predictably.
+                object.__setattr__(self, name, float(value))
             if not math.isfinite(value):
-                raise ValueError(f"FluidRollParams.{f.name} must be finite, got {value!r}")
-            # Store plain floats so that params hash, compare and serialise predictably.
-            object.__setattr__(self, f.name, float(value))
-            if f.name in _POSITIVE and not value > 0:
-                raise ValueError(f"FluidRollParams.{f.name} must be > 0, got {value!r}")
-            if f.name in _NON_NEGATIVE and not value >= 0:
-                raise ValueError(f"FluidRollParams.{f.name} must be >= 0, got {value!r}")
+                raise ValueError(f"FluidRollParams.{name} must be finite, got {value!r}")
+            if name in _POSITIVE and not value > 0:
+                raise ValueError(f"FluidRollParams.{name} must be > 0, got {value!r}")
+            if name in _NON_NEGATIVE and not value >= 0:
+                raise ValueError(f"FluidRollParams.{name} must be >= 0, got {value!r}")
         if not self.pipe_radius < self.body_radius:
             raise ValueError(
                 "FluidRollParams.pipe_radius must be < body_radius (0 < r < R), got "
@@ -188,11 +190,11 @@ class FluidRollParams:
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         """The names of every parameter, in Table I order."""
-        return tuple(f.name for f in dataclasses.fields(cls))
+        return _FIELD_NAMES
 
     def replace(self, **changes) -> FluidRollParams:
         """A copy with the given fields changed; unknown names raise ``ValueError`` listing the valid ones."""
-        unknown = sorted(set(changes) - set(self.field_names()))
+        unknown = sorted(set(changes).difference(_FIELD_NAMES))
         if unknown:
             raise ValueError(
                 f"unknown FluidRollParams field(s) {unknown}; valid fields: {', '.join(self.field_names())}"
@@ -214,6 +216,8 @@ class FluidRollParams:
             return cls().replace(**dict(params))
         raise ValueError(f"params must be a FluidRollParams or a mapping of its fields, got {type(params).__name__}")
 
+
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(FluidRollParams))
 
 STANDARD_RANDOMIZATION = {
     "body_mass": 0.1,
@@ -280,7 +284,33 @@ def randomization_ranges(spec, params: FluidRollParams, others: tuple[str, ...] 
                     f"randomize[{name!r}] range ({low:g}, {high:g}) gives invalid parameters: {exc}"
                 ) from None
         ranges.append((name, low, high))
+    _check_corners(ranges, params)
     return tuple(ranges)
+
+
+_COUPLED = ("body_radius", "pipe_radius", "rod_diameter", "piston_diameter", "core_mass", "fluid_density")
+"""The fields of the rules that tie several together (r < R, D_1 < D_2, m' > 0)."""
+
+
+def _check_corners(ranges, params: FluidRollParams) -> None:
+    """Every draw from the box of ``ranges`` is valid: each rule holds on a field's whole range when it holds at
+    its ends, and the rules that tie fields together are monotone in each, so the box's corners decide."""
+    coupled = [(name, low, high) for name, low, high in ranges if name in _COUPLED]
+    for corner in itertools.product(*[(low, high) for _, low, high in coupled]):
+        values = dict(zip([name for name, _, _ in coupled], corner))
+        try:
+            params.replace(**values)
+        except ValueError as exc:
+            raise ValueError(f"randomize: the ranges of {', '.join(values)} allow invalid parameters, e.g. "
+                             f"{values}: {exc}") from None
+
+
+def drawn_params(params: FluidRollParams, values: dict) -> FluidRollParams:
+    """``params`` with the fields in ``values`` changed to floats drawn within ranges `randomization_ranges`
+    accepted (so valid by construction, and not validated again: this is the per-episode path of ``randomize``)."""
+    out = object.__new__(type(params))
+    out.__dict__.update(params.__dict__, **values)  # a frozen dataclass: no __init__, no validation
+    return out
 
 
 _POSITIVE = frozenset(

@@ -35,7 +35,8 @@ from numba import njit
 
 from .dynamics import KERNEL_OPTIONS, pressure_at_core, pressure_from_pump
 
-__all__ = ["ROD_IDEAL", "ROD_DC", "ideal_rod", "dc_rod", "phi1", "phi2", "dc_rod_motion", "rod_pressure",
+__all__ = ["ROD_IDEAL", "ROD_DC", "SERIES_LIMIT", "ideal_rod", "dc_rod", "phi1", "phi2", "dc_rod_motion",
+           "rod_pressure",
            "dc_reversal_time"]
 
 ROD_IDEAL = 0.0
@@ -63,19 +64,26 @@ def dc_rod(speed, stall_gain, decay, voltage, lag_offset, lag_rate, stall_torque
             no_load_speed)
 
 
+SERIES_LIMIT = 0.05
+"""Below this |z| the φ functions are their Taylor series to z⁸ (error below 1e-18): no exponential at all
+in the common case, the rod's decay over a control step (λ dt ≈ 0.04 for the default motor)."""
+
+
 @njit(**KERNEL_OPTIONS)
 def phi1(z):
     """(e^z − 1)/z, 1 at z = 0, to full precision for every z ≤ 0."""
-    if abs(z) < 1e-2:
-        return 1.0 + z * (1.0 / 2.0 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z / 720.0))))
+    if abs(z) < SERIES_LIMIT:
+        return 1.0 + z * (1.0 / 2.0 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z * (
+            1.0 / 720.0 + z * (1.0 / 5040.0 + z * (1.0 / 40320.0 + z / 362880.0)))))))
     return math.expm1(z) / z
 
 
 @njit(**KERNEL_OPTIONS)
 def phi2(z):
     """(e^z − 1 − z)/z², 1/2 at z = 0, to full precision for every z ≤ 0."""
-    if abs(z) < 1e-2:
-        return 0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z / 5040.0))))
+    if abs(z) < SERIES_LIMIT:
+        return 0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z * (
+            1.0 / 5040.0 + z * (1.0 / 40320.0 + z * (1.0 / 362880.0 + z / 3628800.0)))))))
     return (math.expm1(z) - z) / (z * z)
 
 
@@ -112,12 +120,41 @@ def dc_rod_motion(rod, t):
 
 
 @njit(**KERNEL_OPTIONS)
+def _dc_rod_speed(rod, t):
+    """``(w, v)`` of a DC rod ``t`` s into its segment: the speed of `dc_rod_motion` with one exponential."""
+    w0, gain, decay, voltage, offset = rod[1], rod[2], rod[3], rod[4], rod[5]
+    z = -decay * t
+    if abs(z) < SERIES_LIMIT:
+        f1 = phi1(z)
+        e = 1.0 + z * f1
+    else:
+        e = math.exp(z)
+        f1 = (e - 1.0) / z  # |z| ≥ 0.05: at most 1e-14 relative error
+    w = w0 * e + gain * voltage * t * f1
+    if offset == 0.0:
+        return w, voltage
+    # The lag's terms from e = e^{−λt} and one more exponential: D = t e^{−low t} φ1(−gap t), e^{−αt}.
+    lag_rate = rod[6]
+    gap = abs(lag_rate - decay) * t
+    if gap < SERIES_LIMIT:
+        g1 = phi1(-gap)
+        eg = 1.0 - gap * g1
+    else:
+        eg = math.exp(-gap)
+        g1 = (1.0 - eg) / gap
+    if lag_rate >= decay:  # low = λ, so e^{−αt} = e^{−λt} e^{−gap}
+        return w + gain * offset * t * e * g1, voltage + offset * e * eg
+    lag = math.exp(-lag_rate * t)
+    return w + gain * offset * t * lag * g1, voltage + offset * lag
+
+
+@njit(**KERNEL_OPTIONS)
 def rod_pressure(rod, t, stroke, p):
     """``(P_p, V_p, electrical power)`` ``t`` s into the rod's segment: Pa, m/s, W (0 for the ideal source)."""
     if rod[0] == ROD_IDEAL:
         pressure, flow = pressure_at_core(rod[3], rod[1] + rod[2] * t, stroke, p)
         return pressure, flow, 0.0
-    w, _, v = dc_rod_motion(rod, t)
+    w, v = _dc_rod_speed(rod, t)
     torque = rod[7] * (v - rod[8] * w)
     pressure, flow = pressure_from_pump(torque, stroke * w, stroke, p)
     return pressure, flow, rod[9] * v * torque
@@ -132,6 +169,10 @@ def dc_reversal_time(rod, distance, horizon):
     """
     if distance <= 0.0:
         return 0.0
+    # w' = K v − λ w ≤ K max(v): the rod travels at most w_0 h + ½ K max(v) h², which most steps stay short of.
+    most = horizon * (rod[1] + 0.5 * horizon * rod[2] * (rod[4] + max(rod[5], 0.0)))
+    if most < distance:
+        return math.inf
     w, x, _ = dc_rod_motion(rod, horizon)
     if x < distance:
         return math.inf

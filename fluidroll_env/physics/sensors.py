@@ -43,6 +43,10 @@ from .hardware import (
     H_HALL_SENSORS,
     H_SENSOR_DELAY_STEPS,
     H_TILT_NOISE,
+    READING_SIZE,
+    S_BIAS,
+    S_COMMANDS,
+    S_READINGS,
 )
 from .kernel_parameters import P_BODY_RADIUS, P_STROKE_LENGTH
 from .observation import ROD_VELOCITY_SCALE, THETA_DOT_SCALE
@@ -55,7 +59,7 @@ __all__ = [
 READING_NAMES = ("gyro", "tilt", "hall", "encoder", "rod_rate", "stroke")
 """The readings a robot's sensors take at each control instant, in this order (see the module docstring)."""
 R_GYRO, R_TILT, R_HALL, R_ENCODER, R_ROD_RATE, R_STROKE = range(6)
-N_READINGS = 6
+N_READINGS = READING_SIZE
 
 SENSOR_OBSERVATION_NAMES = (
     "gyro_rate", "sin_tilt", "cos_tilt", "sin_hall", "cos_hall", "rod_position", "rod_rate", "stroke", "last_command",
@@ -99,65 +103,66 @@ def _wrap(angle):
 
 
 @njit(**KERNEL_OPTIONS)
-def take_reading(i, states, prev_theta_dot, hw, p, readings, rng, bias, dt):
+def take_reading(i, states, prev_theta_dot, hw, p, hw_state, rng, dt):
     """Robot ``i``'s sensors read its state: the readings shift one slot back and slot 0 gets the new one.
 
-    ``prev_theta_dot`` is θ̇ at the previous control instant (rad/s); ``readings`` needs two slots or more.
+    ``prev_theta_dot`` is θ̇ at the previous control instant (rad/s). The readings are the
+    columns ``S_READINGS`` on of the hardware state matrix, slot by slot (newest first).
     """
-    for k in range(readings.shape[1] - 1, 0, -1):
-        for j in range(readings.shape[2]):
-            readings[i, k, j] = readings[i, k - 1, j]
+    row = hw_state[i]
+    for k in range(row.shape[0] - 1, S_READINGS + N_READINGS - 1, -1):
+        row[k] = row[k - N_READINGS]
     s = states[i]
     h = hw[i]
     n_gyro, n_tilt = normal_pair(rng, i)
-    r = readings[i, 0]
-    r[R_GYRO] = s[THETA_DOT] + bias[i] + h[H_GYRO_NOISE] * n_gyro
+    r = S_READINGS
+    row[r + R_GYRO] = s[THETA_DOT] + row[S_BIAS] + h[H_GYRO_NOISE] * n_gyro
     accel = (s[THETA_DOT] - prev_theta_dot) / dt  # mean over the last step: the sensor's low-pass filter
-    r[R_TILT] = _wrap(s[THETA] - math.atan2(p[i, P_BODY_RADIUS] * accel, h[H_GRAVITY]) + h[H_TILT_NOISE] * n_tilt)
+    row[r + R_TILT] = _wrap(s[THETA] - math.atan2(p[i, P_BODY_RADIUS] * accel, h[H_GRAVITY]) + h[H_TILT_NOISE] * n_tilt)
     spacing = _TWO_PI / h[H_HALL_SENSORS]
-    r[R_HALL] = _wrap(math.floor(_wrap(s[GAMMA]) / spacing + 0.5) * spacing)
+    row[r + R_HALL] = _wrap(math.floor(_wrap(s[GAMMA]) / spacing + 0.5) * spacing)
     resolution = h[H_ENCODER_RESOLUTION]
     encoder = s[ROD_POSITION] if resolution == 0.0 else math.floor(s[ROD_POSITION] / resolution + 0.5) * resolution
-    r[R_ROD_RATE] = (encoder - readings[i, 1, R_ENCODER]) / dt
-    r[R_ENCODER] = encoder
-    r[R_STROKE] = s[STROKE]
+    row[r + R_ROD_RATE] = (encoder - row[r + N_READINGS + R_ENCODER]) / dt
+    row[r + R_ENCODER] = encoder
+    row[r + R_STROKE] = s[STROKE]
 
 
 @njit(**KERNEL_OPTIONS)
-def start_readings(i, states, hw, p, readings, rng, bias, dt):
+def start_readings(i, states, hw, p, hw_state, rng, dt):
     """The readings of robot ``i`` at the start of an episode: every slot holds the first reading (rates 0)."""
     resolution = hw[i, H_ENCODER_RESOLUTION]
     d = states[i, ROD_POSITION]
-    readings[i, 0, R_ENCODER] = d if resolution == 0.0 else math.floor(d / resolution + 0.5) * resolution
-    take_reading(i, states, states[i, THETA_DOT], hw, p, readings, rng, bias, dt)  # no acceleration before
-    for k in range(1, readings.shape[1]):
-        for j in range(readings.shape[2]):
-            readings[i, k, j] = readings[i, 0, j]
+    row = hw_state[i]
+    row[S_READINGS + R_ENCODER] = d if resolution == 0.0 else math.floor(d / resolution + 0.5) * resolution
+    take_reading(i, states, states[i, THETA_DOT], hw, p, hw_state, rng, dt)  # no acceleration before
+    for k in range(S_READINGS + N_READINGS, row.shape[0]):
+        row[k] = row[S_READINGS + (k - S_READINGS) % N_READINGS]
 
 
 @njit(**KERNEL_OPTIONS)
-def _observe_sensors(readings, commands, hw, p, low, high, out):
-    for i in range(readings.shape[0]):
-        r = readings[i, int(hw[i, H_SENSOR_DELAY_STEPS])]
-        out[i, 0] = r[R_GYRO] / THETA_DOT_SCALE
-        out[i, 1] = math.sin(r[R_TILT])
-        out[i, 2] = math.cos(r[R_TILT])
-        out[i, 3] = math.sin(r[R_HALL])
-        out[i, 4] = math.cos(r[R_HALL])
-        out[i, 5] = r[R_ENCODER] / p[i, P_STROKE_LENGTH]
-        out[i, 6] = r[R_ROD_RATE] / ROD_VELOCITY_SCALE
-        out[i, 7] = r[R_STROKE]
-        out[i, 8] = commands[i, 0]
+def _observe_sensors(hw_state, hw, p, low, high, out):
+    for i in range(hw_state.shape[0]):
+        row = hw_state[i]
+        r = S_READINGS + N_READINGS * int(hw[i, H_SENSOR_DELAY_STEPS])
+        out[i, 0] = row[r + R_GYRO] / THETA_DOT_SCALE
+        out[i, 1] = math.sin(row[r + R_TILT])
+        out[i, 2] = math.cos(row[r + R_TILT])
+        out[i, 3] = math.sin(row[r + R_HALL])
+        out[i, 4] = math.cos(row[r + R_HALL])
+        out[i, 5] = row[r + R_ENCODER] / p[i, P_STROKE_LENGTH]
+        out[i, 6] = row[r + R_ROD_RATE] / ROD_VELOCITY_SCALE
+        out[i, 7] = row[r + R_STROKE]
+        out[i, 8] = row[S_COMMANDS]
         for k in range(9):
             out[i, k] = min(max(out[i, k], low[k]), high[k])
 
 
-def observe_sensors(readings: np.ndarray, commands: np.ndarray, hw: np.ndarray, param_matrix: np.ndarray,
-                    out: np.ndarray) -> np.ndarray:
+def observe_sensors(hw_state: np.ndarray, hw: np.ndarray, param_matrix: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Write the sensor observation of every robot into ``out`` ((N, 9) float32), clipped to its bounds.
 
-    ``readings`` (N, slots, `N_READINGS`) newest first; ``commands`` (N, k) the issued actions,
-    newest first; ``hw`` and ``param_matrix`` the robots' hardware and kernel parameter rows.
+    ``hw_state`` is the robots' hardware state matrix (`hardware_state.HardwareState.state`),
+    ``hw`` and ``param_matrix`` their hardware and kernel parameter rows.
     """
-    _observe_sensors(readings, commands, hw, param_matrix, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH, out)
+    _observe_sensors(hw_state, hw, param_matrix, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH, out)
     return out

@@ -214,7 +214,7 @@ class EnvSettings:
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         """The names of the settings, in order."""
-        return tuple(f.name for f in dataclasses.fields(cls))
+        return _SETTING_NAMES
 
     @classmethod
     def from_kwargs(cls, settings: EnvSettings | Mapping | None = None, **overrides) -> EnvSettings:
@@ -227,6 +227,8 @@ class EnvSettings:
         elif isinstance(settings, cls):
             if not overrides:
                 return settings
+            if not set(overrides).difference(_SETTING_NAMES):  # a copy with some fields changed, validated again
+                return dataclasses.replace(settings, **overrides)
             base = {f: getattr(settings, f) for f in cls.field_names()}
         elif isinstance(settings, Mapping):
             base = dict(settings)
@@ -246,6 +248,8 @@ class EnvSettings:
         """The settings as plain values (the integrator as a dict), for configs and JSON."""
         return dataclasses.asdict(self)
 
+
+_SETTING_NAMES = tuple(f.name for f in dataclasses.fields(EnvSettings))
 
 RUNTIME_SETTABLE = ("max_torque", "ctrl_cost_weight", "reset_noise_scale")
 """Settings that may change between steps of a running env (the SB3 adapter's ``set_attr``)."""

@@ -26,7 +26,7 @@ from .dynamics import (
     THETA_DOT,
     rest_state,
 )
-from .hardware_state import HardwareSnapshot, HardwareState, step_rows_hardware
+from .hardware_state import DC_MOTOR, SENSORS, HardwareSnapshot, HardwareState, step_rows_hardware
 from .integrate import advance_one, run_rows
 from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
@@ -191,12 +191,12 @@ class FluidRollSimulator:
             )
         else:
             h = self.hardware
+            flags = (DC_MOTOR if s.motor == "dc" else 0) | (SENSORS if s.observation == "sensors" else 0)
             run_rows(
                 step_rows_hardware,
                 (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
-                 self.motor_torque, h.matrix, h.commands, h.lag, h.prev_theta_dot, h.energy, h.rng, h.bias,
-                 h.readings),
-                (s.max_torque, s.dt, s.motor == "dc", s.observation == "sensors", i.code, i.h_max, i.rtol, i.atol),
+                 self.motor_torque, h.matrix, h.state, h.rng),
+                (s.max_torque, s.dt, flags, i.code, i.h_max, i.rtol, i.atol),
             )
         return self.passes < 0
 

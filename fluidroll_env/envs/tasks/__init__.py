@@ -6,6 +6,8 @@ task           id                     episode    goal
 ``distance``   ``FluidRoll-v0``       4 s        roll as far as possible (the paper's question)
 ``speed``      ``FluidRollSpeed-v0``  10 s       hold a target speed that changes once
 ``goal``       ``FluidRollGoal-v0``   10 s       roll to a target 2–10 m away and stop there
+``prototype``  ``FluidRollPrototype-v0``  4 s    the distance task with a DC motor, latency, sensors
+                                                 and ±10 % physics (docs/prototype.md)
 =============  =====================  =========  ===============================================
 
 The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them.
@@ -14,6 +16,7 @@ The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them
 from .base import COMMON_METRICS, Metric, Robots, Task
 from .distance import DistanceTask
 from .goal import GoalTask
+from .prototype import PrototypeTask
 from .speed import SpeedTask
 
-__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask"]
+__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask", "PrototypeTask"]

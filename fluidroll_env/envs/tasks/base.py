@@ -125,6 +125,9 @@ class Task:
         metrics: the task's figures of merit, reported by the benchmark after `COMMON_METRICS`.
         baseline_gains: the gains of the outer loop of the classical baseline (`lean_target`),
             with their defaults; the `pd` controller's options of the same names override them.
+        inner_gains: the inner loop's K_p (``kp_mNm``, mN·m/rad) and K_d (``kd_mNm``, mN·m·s/rad)
+            of `pd` for this task, by the state it reads (``"state"``, ``"estimator"``, ``"raw"``),
+            where they differ from pd's defaults (4 and 0.1); pd's kp and kd options override them.
     """
 
     name = "task"
@@ -136,6 +139,7 @@ class Task:
     terms: tuple[str, ...] = ()
     metrics: tuple[Metric, ...] = ()
     baseline_gains: Mapping[str, float] = {"target": -1.6}
+    inner_gains: Mapping[str, Mapping[str, float]] = {}
 
     def sample(self, rng: np.random.Generator, robots: Robots, row: int) -> np.ndarray:
         """Draw the task variables of a new episode for robot ``row`` from ``rng``."""

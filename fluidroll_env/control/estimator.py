@@ -1,0 +1,217 @@
+"""A model-based state estimator for the sensor observation: a particle filter on clones of the env's core.
+
+With ``observation="sensors"`` a controller sees the gyro, the accelerometer's tilt, the Hall
+ring, the rod encoder and its last command (`fluidroll_env.physics.sensors`), not the state.
+`ParticleFilter` estimates the state the way a Bayesian filter on the known model does:
+
+* **prior**: P particles, each a full robot state drawn as the env draws its starts (rest,
+  then uniform ±``reset_noise_scale`` on φ, θ̇ and γ̇), with its own gyro bias drawn from
+  N(0, ``gyro_bias``²) and, when the env randomises its physics or hardware, its own
+  parameters drawn from the same ranges, so the filter knows the model up to what the env
+  keeps unknown;
+* **prediction**: all particles are stepped together, in one call of the batched kernel, by a
+  `FluidRollCore` of P robots with the env's physics, task, latency and motor, fed the commands
+  the controller issued (so each particle's delay line holds the same pending commands);
+* **update**: each particle is weighted by the likelihood of the reading the env returned
+  (taken ``sensor_delay`` steps ago, so against the particle's state of that instant): Gaussian
+  in the gyro (noise ``gyro_noise``, the particle's bias) and in the tilt (noise
+  ``tilt_noise``, the particle's own acceleration tilting it), and, for the quantised sensors,
+  a likelihood that is flat where the particle would give the same reading (its core within
+  the Hall sensor's sector, its rod within half an encoder step) and falls off as a narrow
+  Gaussian outside, plus the stroke's limit switch;
+* **resampling**: systematic, whenever the effective sample size falls below P/2, followed by
+  a small jitter of the body's and the rod's state (the model's error: the particles' physics
+  is drawn, not known).
+
+`estimate` returns the weighted mean (the core's angle as a circular mean) in the layout of
+the state observation, so that any controller written for the state can run on it
+(``pd-estimator``). The filter never reads the env's state: only its settings, nominal
+parameters, randomisation ranges and the observations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..envs.core import FluidRollCore
+from ..physics.dynamics import GAMMA, GAMMA_DOT, ROD_POSITION, ROD_VELOCITY, STROKE, THETA, THETA_DOT, rest_state
+from ..physics.hardware import H_NO_LOAD_SPEED, H_SCREW_SPEED_GAIN
+from ..physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
+from ..physics.settings import RANDOMIZABLE_SETTINGS
+from .planning import core_of
+
+__all__ = ["ParticleFilter", "read_sensors"]
+
+
+def read_sensors(obs: np.ndarray, stroke_length: float) -> dict:
+    """The readings in a sensor observation, in physical units (rad/s, rad, m, m/s; see `physics.sensors`)."""
+    obs = np.asarray(obs, dtype=np.float64)
+    return {"gyro": obs[0] * THETA_DOT_SCALE, "tilt": math.atan2(obs[1], obs[2]),
+            "hall": math.atan2(obs[3], obs[4]), "encoder": obs[5] * stroke_length,
+            "rod_rate": obs[6] * ROD_VELOCITY_SCALE, "stroke": obs[7], "last_command": obs[8]}
+
+
+def _wrap(angle):
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class ParticleFilter:
+    """A particle filter of one robot's state from its sensor observations (see the module docstring).
+
+    Args:
+        particles: P, the number of particles (all stepped in one batch).
+        seed: seed of the filter's own random numbers (prior draws, resampling, jitter).
+        jitter: standard deviations of the jitter after a resampling, for θ̇ (rad/s), γ (rad),
+            γ̇ (rad/s), the gyro bias (rad/s), D_L (m) and V_L (m/s).
+
+    Use: `reset(env)` at the start of each episode, then for every observation `update(obs)`,
+    `estimate()`, and after choosing the action `predict(action)`.
+    """
+
+    def __init__(self, particles: int = 200, seed: int = 0,
+                 jitter: tuple[float, ...] = (0.02, 0.005, 0.1, 0.002, 5e-5, 0.002)):
+        if isinstance(particles, bool) or not isinstance(particles, (int, np.integer)) or particles < 2:
+            raise ValueError(f"the particle filter needs at least 2 particles, got {particles!r}")
+        if len(jitter) != 6 or not all(math.isfinite(j) and j >= 0 for j in jitter):
+            raise ValueError(f"jitter must be 6 finite numbers >= 0, got {jitter!r}")
+        self.particles = int(particles)
+        self.seed = int(seed)
+        self.jitter = tuple(float(j) for j in jitter)
+        self.core: FluidRollCore | None = None
+        self._episodes = 0
+
+    # -- episode ------------------------------------------------------------------------------
+    def reset(self, env) -> None:
+        """Draw the prior for a new episode of ``env`` (a FluidRoll env observing its sensors)."""
+        source = core_of(env)
+        settings = source.settings
+        if settings.observation != "sensors":
+            raise ValueError("the particle filter estimates the state from sensors; this env observes "
+                             "observation='state'")
+        n = self.particles
+        self.rng = np.random.default_rng([self.seed, self._episodes])
+        self._episodes += 1
+        self.settings = settings
+        self.core = FluidRollCore(n, params=source.sim.params, task=source.task,
+                                  settings=settings.replace(observation="state"),
+                                  hardware=source.sim.hardware is not None)
+        sim = self.core.sim
+        ranges = source.randomize
+        for i in range(n):
+            if ranges:
+                values = {name: float(self.rng.uniform(low, high)) for name, low, high in ranges}
+                drawn = {k: values.pop(k) for k in list(values) if k in RANDOMIZABLE_SETTINGS}
+                sim.set_row_params(i, sim.params.replace(**values), settings.replace(**drawn) if drawn else None)
+            start = rest_state()
+            scale = settings.reset_noise_scale
+            start[GAMMA], start[THETA_DOT], start[GAMMA_DOT] = self.rng.uniform(-scale, scale, 3)
+            sim.start_row(i, start)
+        sim.task_state[:] = 0.0  # the filter does not estimate the task's own variables
+        self.bias = self.rng.standard_normal(n) * settings.gyro_bias
+        self.log_weights = np.zeros(n)
+        self.radius = sim.radius.copy()
+        self.gravity = np.array([p.gravity for p in sim.row_params])
+        self.stroke_length = float(sim.params.stroke_length)
+        delay = round(settings.sensor_delay / settings.dt)
+        self._history = [self._quantities(sim.states[:, THETA_DOT].copy())] * (delay + 1)
+        self.started = False
+
+    def _quantities(self, prev_rate: np.ndarray) -> np.ndarray:
+        """(P, 6): θ, θ̇, θ̇ one step before, γ, D_L, s of every particle now (what the sensors read)."""
+        s = self.core.sim.states
+        return np.stack([s[:, THETA], s[:, THETA_DOT], prev_rate, s[:, GAMMA], s[:, ROD_POSITION], s[:, STROKE]],
+                        axis=1)
+
+    # -- filter ---------------------------------------------------------------------------------
+    def predict(self, action) -> None:
+        """Step every particle by one control step under the command ``action`` the controller issued."""
+        a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0).astype(np.float64).reshape(-1)[0]
+        prev = self.core.sim.states[:, THETA_DOT].copy()
+        failed = self.core.sim.step(np.full(self.particles, a))
+        if failed.any():  # a particle the integrator cannot follow is given up
+            self.log_weights[failed] = -np.inf
+        self._history = [*self._history[1:], self._quantities(prev)]
+
+    def update(self, obs) -> None:
+        """Weight the particles by the likelihood of the sensor observation ``obs``; resample if they degenerate."""
+        s = self.settings
+        r = read_sensors(obs, self.stroke_length)
+        theta, rate, prev_rate, gamma, rod, stroke = self._history[0].T
+        dt = s.dt
+        ll = -0.5 * ((r["gyro"] - rate - self.bias) / max(s.gyro_noise, 1e-3)) ** 2
+        tilt = theta - np.arctan2(self.radius * (rate - prev_rate) / dt, self.gravity)
+        ll -= 0.5 * (_wrap(r["tilt"] - tilt) / max(s.tilt_noise, 1e-3)) ** 2
+        half_sector = math.pi / s.hall_sensors
+        outside = np.maximum(np.abs(_wrap(gamma - r["hall"])) - half_sector, 0.0)
+        ll -= 0.5 * (outside / max(0.1 * half_sector, 1e-3)) ** 2
+        half_step = 0.5 * s.encoder_resolution
+        outside = np.maximum(np.abs(rod - r["encoder"]) - half_step, 0.0)
+        ll -= 0.5 * (outside / max(half_step, 2e-5)) ** 2
+        ll -= 50.0 * (stroke != r["stroke"])
+        self.log_weights = self.log_weights + ll
+        if not np.isfinite(self.log_weights).any():  # every particle lost: start again from the likelihood
+            self.log_weights = np.where(np.isfinite(ll), ll, -np.inf)
+            if not np.isfinite(self.log_weights).any():
+                self.log_weights = np.zeros(self.particles)
+        self.log_weights -= self.log_weights.max()
+        w = self.weights()
+        if 1.0 / np.sum(w * w) < 0.5 * self.particles:
+            self._resample(w)
+        self.started = True
+
+    def weights(self) -> np.ndarray:
+        """(P,) normalised particle weights."""
+        w = np.exp(self.log_weights - self.log_weights.max())
+        return w / w.sum()
+
+    def _resample(self, w: np.ndarray) -> None:
+        n = self.particles
+        positions = (self.rng.uniform() + np.arange(n)) / n
+        index = np.minimum(np.searchsorted(np.cumsum(w), positions), n - 1)
+        self.core.restore(self.core.snapshot(index))
+        self.bias = self.bias[index]
+        self.radius = self.radius[index]
+        self.gravity = self.gravity[index]
+        self._history = [q[index] for q in self._history]
+        self.log_weights = np.zeros(n)
+        j = self.jitter
+        st = self.core.sim.states
+        noise = self.rng.standard_normal((n, 6))
+        st[:, THETA_DOT] += j[0] * noise[:, 0]
+        st[:, GAMMA] += j[1] * noise[:, 1]
+        st[:, GAMMA_DOT] += j[2] * noise[:, 2]
+        self.bias += j[3] * noise[:, 3]
+        st[:, ROD_POSITION] = np.clip(st[:, ROD_POSITION] + j[4] * noise[:, 4], 0.0, self.stroke_length)
+        speed = np.maximum(st[:, STROKE] * st[:, ROD_VELOCITY] + j[5] * noise[:, 5], 0.0)  # s V_L ≥ 0
+        if self.settings.motor == "dc":  # and below the motor's no-load speed
+            hw = self.core.sim.hardware.matrix
+            speed = np.minimum(speed, 0.999 * hw[:, H_NO_LOAD_SPEED] / hw[:, H_SCREW_SPEED_GAIN])
+        st[:, ROD_VELOCITY] = st[:, STROKE] * speed
+
+    def estimate(self) -> np.ndarray:
+        """The weighted-mean state as a state observation (7,): sin φ, cos φ, θ̇/10, γ̇/10, D_L/L_T, V_L/0.25, s."""
+        w = self.weights()
+        s = self.core.sim.states
+        phi = s[:, THETA] + s[:, GAMMA]
+        out = np.array([
+            np.sum(w * np.sin(phi)), np.sum(w * np.cos(phi)), np.sum(w * s[:, THETA_DOT]) / THETA_DOT_SCALE,
+            np.sum(w * s[:, GAMMA_DOT]) / GAMMA_DOT_SCALE, np.sum(w * s[:, ROD_POSITION]) / self.stroke_length,
+            np.sum(w * s[:, ROD_VELOCITY]) / ROD_VELOCITY_SCALE, 1.0 if np.sum(w * s[:, STROKE]) >= 0 else -1.0,
+        ])
+        norm = math.hypot(out[0], out[1])
+        if norm > 0:
+            out[:2] /= norm
+        return out
+
+    def state(self) -> np.ndarray:
+        """The weighted-mean physical state (7,) (θ, θ̇, γ, γ̇, D_L, V_L, s); φ = θ + γ averaged on the circle."""
+        w = self.weights()
+        s = self.core.sim.states
+        out = w @ s
+        phi = s[:, THETA] + s[:, GAMMA]
+        circular = math.atan2(np.sum(w * np.sin(phi)), np.sum(w * np.cos(phi)))
+        out[GAMMA] += _wrap(circular - out[THETA] - out[GAMMA])  # so that θ + γ is the circular mean of φ
+        out[STROKE] = 1.0 if out[STROKE] >= 0 else -1.0
+        return out
