@@ -77,7 +77,8 @@ class FluidRollCore:
         self._hardware_drawn = [name in RANDOMIZABLE_SETTINGS for name, _, _ in self.randomize]
         self._drawn_names = [name for name, _, _ in self.randomize]
         # The values each robot drew (nominal until its first reset), kept for the infos.
-        self.drawn = np.tile([self._drawn(name, 0) for name, _, _ in self.randomize], (self.num_robots, 1))
+        self.drawn = np.tile(np.array([self._drawn(name, 0) for name, _, _ in self.randomize], dtype=np.float64),
+                             (self.num_robots, 1))
         self.robots = Robots(self.sim)
         sensors = settings.observation == "sensors"
         names, low, high = ((SENSOR_OBSERVATION_NAMES, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH) if sensors
@@ -194,6 +195,8 @@ class FluidRollCore:
 
     def _drawn(self, name: str, row: int) -> float:
         """The value robot ``row`` drew for parameter or setting ``name``."""
+        if name == "stall_torque":
+            return self.sim.hardware.row_settings[row].motor_stall_torque  # None stands for max_torque
         source = self.sim.hardware.row_settings[row] if name in RANDOMIZABLE_SETTINGS else self.sim.row_params[row]
         return getattr(source, name)
 
