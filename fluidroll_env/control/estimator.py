@@ -19,9 +19,20 @@ ring, the rod encoder and its last command (`fluidroll_env.physics.sensors`), no
   a likelihood that is flat where the particle would give the same reading (its core within
   the Hall sensor's sector, its rod within half an encoder step) and falls off as a narrow
   Gaussian outside, plus the stroke's limit switch;
+* **model error**: when the env draws its physics or hardware per episode, the filter's model
+  is only right on average, so each prediction adds process noise (standard deviations
+  ``process_noise`` per step on θ̇, γ, γ̇, the bias, D_L and V_L; the core's rate most, where
+  ±10 % physics shows first) and the gyro's and the tilt's noise is taken as at least
+  ``noise_floor`` in the likelihood (tempering, so that these precise sensors do not collapse
+  the particles onto one parameter draw); with the physics known exactly, neither;
 * **resampling**: systematic, whenever the effective sample size falls below P/2, followed by
-  a small jitter of the body's and the rod's state (the model's error: the particles' physics
-  is drawn, not known).
+  a jitter of ``bandwidth`` times the posterior's spread of θ̇, γ, γ̇ and the bias
+  (regularisation, so that copies of one particle part again).
+
+These settings were chosen on the seeded episodes 100–159 of ``FluidRollPrototype-v0`` (not on
+the benchmark's): with 200 particles no episode lost track (a core-angle error above 1 rad),
+the median error of the core's angle was 0.04 rad; with 100 particles 3 of 30 lost it, with
+less process noise on γ̇ (0.3 rad/s) 1–3 of 30; 400 particles changed the mean return by 0.3 %.
 
 `estimate` returns the weighted mean (the core's angle as a circular mean) in the layout of
 the state observation, so that any controller written for the state can run on it
@@ -42,7 +53,13 @@ from ..physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT
 from ..physics.settings import RANDOMIZABLE_SETTINGS
 from .planning import core_of
 
-__all__ = ["ParticleFilter", "read_sensors"]
+__all__ = ["ParticleFilter", "read_sensors", "MODEL_ERROR_NOISE", "MODEL_ERROR_FLOOR"]
+
+
+MODEL_ERROR_NOISE = (0.02, 0.02, 0.6, 0.0, 1e-5, 1e-3)
+"""Process noise per step (θ̇ rad/s, γ rad, γ̇ rad/s, bias rad/s, D_L m, V_L m/s) when the env randomises."""
+MODEL_ERROR_FLOOR = 0.05
+"""Least gyro (rad/s) and tilt (rad) noise of the likelihood when the env randomises."""
 
 
 def read_sensors(obs: np.ndarray, stroke_length: float) -> dict:
@@ -63,22 +80,34 @@ class ParticleFilter:
     Args:
         particles: P, the number of particles (all stepped in one batch).
         seed: seed of the filter's own random numbers (prior draws, resampling, jitter).
-        jitter: standard deviations of the jitter after a resampling, for θ̇ (rad/s), γ (rad),
-            γ̇ (rad/s), the gyro bias (rad/s), D_L (m) and V_L (m/s).
+        process_noise: standard deviations of the noise added at each prediction, for θ̇
+            (rad/s), γ (rad), γ̇ (rad/s), the gyro bias (rad/s), D_L (m) and V_L (m/s); default
+            (0.02, 0.02, 0.6, 0, 1e-5, 1e-3) for an env that randomises, else zero.
+        noise_floor: the least gyro (rad/s) and tilt (rad) noise the likelihood assumes; default
+            0.05 for an env that randomises, else 0.001.
+        bandwidth: the resampling jitter, as a fraction of the posterior's spread.
+        hall_edge: the width of the fall-off of the Hall likelihood outside the sensor's sector,
+            as a fraction of half a sector (the exact likelihood is a step, 0).
 
     Use: `reset(env)` at the start of each episode, then for every observation `update(obs)`,
     `estimate()`, and after choosing the action `predict(action)`.
     """
 
-    def __init__(self, particles: int = 200, seed: int = 0,
-                 jitter: tuple[float, ...] = (0.02, 0.005, 0.1, 0.002, 5e-5, 0.002)):
+    def __init__(self, particles: int = 200, seed: int = 0, process_noise: tuple[float, ...] | None = None,
+                 noise_floor: float | None = None, bandwidth: float = 0.5, hall_edge: float = 0.2):
         if isinstance(particles, bool) or not isinstance(particles, (int, np.integer)) or particles < 2:
             raise ValueError(f"the particle filter needs at least 2 particles, got {particles!r}")
-        if len(jitter) != 6 or not all(math.isfinite(j) and j >= 0 for j in jitter):
-            raise ValueError(f"jitter must be 6 finite numbers >= 0, got {jitter!r}")
+        if process_noise is not None and (
+                len(process_noise) != 6 or not all(math.isfinite(j) and j >= 0 for j in process_noise)):
+            raise ValueError(f"process_noise must be 6 finite numbers >= 0, got {process_noise!r}")
+        for name, value in (("noise_floor", noise_floor), ("bandwidth", bandwidth), ("hall_edge", hall_edge)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         self.particles = int(particles)
         self.seed = int(seed)
-        self.jitter = tuple(float(j) for j in jitter)
+        self.requested = (process_noise, noise_floor)
+        self.bandwidth = float(bandwidth)
+        self.hall_edge = float(hall_edge)
         self.core: FluidRollCore | None = None
         self._episodes = 0
 
@@ -99,6 +128,11 @@ class ParticleFilter:
                                   hardware=source.sim.hardware is not None)
         sim = self.core.sim
         ranges = source.randomize
+        process_noise, noise_floor = self.requested
+        if process_noise is None:
+            process_noise = MODEL_ERROR_NOISE if ranges else (0.0,) * 6
+        self.process_noise = np.array(process_noise, dtype=np.float64)
+        self.noise_floor = (MODEL_ERROR_FLOOR if ranges else 1e-3) if noise_floor is None else float(noise_floor)
         for i in range(n):
             if ranges:
                 values = {name: float(self.rng.uniform(low, high)) for name, low, high in ranges}
@@ -132,6 +166,7 @@ class ParticleFilter:
         failed = self.core.sim.step(np.full(self.particles, a))
         if failed.any():  # a particle the integrator cannot follow is given up
             self.log_weights[failed] = -np.inf
+        self._perturb(self.process_noise)  # the model's error over a step
         self._history = [*self._history[1:], self._quantities(prev)]
 
     def update(self, obs) -> None:
@@ -140,12 +175,12 @@ class ParticleFilter:
         r = read_sensors(obs, self.stroke_length)
         theta, rate, prev_rate, gamma, rod, stroke = self._history[0].T
         dt = s.dt
-        ll = -0.5 * ((r["gyro"] - rate - self.bias) / max(s.gyro_noise, 1e-3)) ** 2
+        ll = -0.5 * ((r["gyro"] - rate - self.bias) / max(s.gyro_noise, self.noise_floor)) ** 2
         tilt = theta - np.arctan2(self.radius * (rate - prev_rate) / dt, self.gravity)
-        ll -= 0.5 * (_wrap(r["tilt"] - tilt) / max(s.tilt_noise, 1e-3)) ** 2
+        ll -= 0.5 * (_wrap(r["tilt"] - tilt) / max(s.tilt_noise, self.noise_floor)) ** 2
         half_sector = math.pi / s.hall_sensors
         outside = np.maximum(np.abs(_wrap(gamma - r["hall"])) - half_sector, 0.0)
-        ll -= 0.5 * (outside / max(0.1 * half_sector, 1e-3)) ** 2
+        ll -= 0.5 * (outside / max(self.hall_edge * half_sector, 1e-3)) ** 2
         half_step = 0.5 * s.encoder_resolution
         outside = np.maximum(np.abs(rod - r["encoder"]) - half_step, 0.0)
         ll -= 0.5 * (outside / max(half_step, 2e-5)) ** 2
@@ -168,6 +203,10 @@ class ParticleFilter:
 
     def _resample(self, w: np.ndarray) -> None:
         n = self.particles
+        st = self.core.sim.states
+        columns = [THETA_DOT, GAMMA, GAMMA_DOT]
+        spread = np.sqrt(np.maximum(w @ st[:, columns] ** 2 - (w @ st[:, columns]) ** 2, 0.0))
+        bias_spread = math.sqrt(max(w @ self.bias**2 - (w @ self.bias) ** 2, 0.0))
         positions = (self.rng.uniform() + np.arange(n)) / n
         index = np.minimum(np.searchsorted(np.cumsum(w), positions), n - 1)
         self.core.restore(self.core.snapshot(index))
@@ -176,19 +215,26 @@ class ParticleFilter:
         self.gravity = self.gravity[index]
         self._history = [q[index] for q in self._history]
         self.log_weights = np.zeros(n)
-        j = self.jitter
+        # Regularisation: a kernel of ``bandwidth`` times the posterior's spread keeps the copies apart.
+        h = self.bandwidth
+        self._perturb(np.array([h * spread[0], h * spread[1], h * spread[2], h * bias_spread, 0.0, 0.0]))
+
+    def _perturb(self, scales: np.ndarray) -> None:
+        """Add Gaussian noise of standard deviations ``scales`` to θ̇, γ, γ̇, the bias, D_L and V_L of the particles."""
+        n = self.particles
         st = self.core.sim.states
-        noise = self.rng.standard_normal((n, 6))
-        st[:, THETA_DOT] += j[0] * noise[:, 0]
-        st[:, GAMMA] += j[1] * noise[:, 1]
-        st[:, GAMMA_DOT] += j[2] * noise[:, 2]
-        self.bias += j[3] * noise[:, 3]
-        st[:, ROD_POSITION] = np.clip(st[:, ROD_POSITION] + j[4] * noise[:, 4], 0.0, self.stroke_length)
-        speed = np.maximum(st[:, STROKE] * st[:, ROD_VELOCITY] + j[5] * noise[:, 5], 0.0)  # s V_L ≥ 0
-        if self.settings.motor == "dc":  # and below the motor's no-load speed
-            hw = self.core.sim.hardware.matrix
-            speed = np.minimum(speed, 0.999 * hw[:, H_NO_LOAD_SPEED] / hw[:, H_SCREW_SPEED_GAIN])
-        st[:, ROD_VELOCITY] = st[:, STROKE] * speed
+        noise = self.rng.standard_normal((n, 6)) * scales
+        st[:, THETA_DOT] += noise[:, 0]
+        st[:, GAMMA] += noise[:, 1]
+        st[:, GAMMA_DOT] += noise[:, 2]
+        self.bias += noise[:, 3]
+        if scales[4] > 0 or scales[5] > 0:
+            st[:, ROD_POSITION] = np.clip(st[:, ROD_POSITION] + noise[:, 4], 0.0, self.stroke_length)
+            speed = np.maximum(st[:, STROKE] * st[:, ROD_VELOCITY] + noise[:, 5], 0.0)  # s V_L ≥ 0
+            if self.settings.motor == "dc":  # and below the motor's no-load speed
+                hw = self.core.sim.hardware.matrix
+                speed = np.minimum(speed, 0.999 * hw[:, H_NO_LOAD_SPEED] / hw[:, H_SCREW_SPEED_GAIN])
+            st[:, ROD_VELOCITY] = st[:, STROKE] * speed
 
     def estimate(self) -> np.ndarray:
         """The weighted-mean state as a state observation (7,): sin φ, cos φ, θ̇/10, γ̇/10, D_L/L_T, V_L/0.25, s."""
