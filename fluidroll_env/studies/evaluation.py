@@ -28,7 +28,8 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
         "optimal": {"mean_return": ..., "source": "evaluated", "controller": name} | null
       },
       "controllers": [
-        {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "optimal" | "sb3",
+        {"name": ..., "spec": ...,
+         "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "pd-estimator" | "pd-raw" | "optimal" | "sb3",
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
          "ratio_to_const_best": float | null,                   # mean return / reference mean return (> 0)
@@ -41,7 +42,9 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
 
 Metrics are named functions of an episode's `Trajectory`: `COMMON_METRICS` for every task
 plus the task's own ``Task.metrics``, defined in the task's file (the distance task adds the
-distance rolled, the passes of the core over the top and the largest |φ|). The tables and
+distance rolled, the passes of the core over the top and the largest |φ|), plus for an env
+with the DC motor the electrical energy and the energy per metre rolled (`ENERGY_METRICS`; a
+summary is over the episodes where a metric is defined). The tables and
 figures are written by `fluidroll_env.studies.report`.
 """
 
@@ -73,7 +76,7 @@ from ..control import (
     resolve_agent,
 )
 from ..control.rollout import Trajectory, run_episode
-from ..envs.tasks import COMMON_METRICS, Metric
+from ..envs.tasks import COMMON_METRICS, ENERGY_METRICS, Metric
 from ..util.progress import progress_bar
 from .report import finite, jsonable, markdown_table, write_outputs
 
@@ -86,9 +89,12 @@ SCHEMA = "fluidroll-evaluation/1"
 
 
 def metrics_for(env) -> tuple[Metric, ...]:
-    """The metrics of ``env``'s task: `COMMON_METRICS`, then the task's own (``Task.metrics``)."""
+    """The metrics of ``env``'s task: `COMMON_METRICS`, the task's own (``Task.metrics``), and with the DC
+    motor `ENERGY_METRICS` (the electrical energy and the energy per metre rolled)."""
     task = getattr(env.unwrapped, "task", None)
-    return COMMON_METRICS + tuple(getattr(task, "metrics", ()))
+    settings = getattr(env.unwrapped, "settings", None)
+    energy = ENERGY_METRICS if getattr(settings, "motor", None) == "dc" else ()
+    return COMMON_METRICS + tuple(getattr(task, "metrics", ())) + energy
 
 
 def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
@@ -99,6 +105,8 @@ def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
 
 
 def _kind(controller: Controller) -> str:
+    if isinstance(controller, PDController) and controller.source != "state":
+        return f"pd-{controller.source}"
     for cls, kind in ((BestConstantTorque, "const:best"), (ConstantTorque, "const"), (ZeroTorque, "zero"),
                       (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "optimal"),
                       (SB3Agent, "sb3")):
@@ -156,7 +164,9 @@ def evaluate_controller(env, controller: Controller, seeds: Sequence[int], metri
 
 
 def _summary(values: Sequence[float]) -> dict:
+    """Mean, std (ddof 0), min and max over the episodes where the metric is defined (NaN elsewhere)."""
     a = np.asarray(values, dtype=float)
+    a = a[~np.isnan(a)]
     if a.size == 0:
         return {"mean": None, "std": None, "min": None, "max": None}
     return {"mean": finite(a.mean()), "std": finite(a.std()), "min": finite(a.min()), "max": finite(a.max())}

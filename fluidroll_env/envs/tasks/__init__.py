@@ -13,10 +13,11 @@ task           id                     episode    goal
 The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them.
 """
 
-from .base import COMMON_METRICS, Metric, Robots, Task
+from .base import COMMON_METRICS, ENERGY_METRICS, Metric, Robots, Task
 from .distance import DistanceTask
 from .goal import GoalTask
 from .prototype import PrototypeTask
 from .speed import SpeedTask
 
-__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask", "PrototypeTask"]
+__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "ENERGY_METRICS", "DistanceTask", "SpeedTask", "GoalTask",
+           "PrototypeTask"]

@@ -17,7 +17,8 @@ import numpy as np
 
 from ...physics.observation import OBSERVATION_NAMES, THETA_DOT_SCALE
 
-__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "control_cost", "carrier_speed", "BASE_OBSERVATIONS"]
+__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "ENERGY_METRICS", "control_cost", "carrier_speed",
+           "BASE_OBSERVATIONS"]
 
 BASE_OBSERVATIONS = len(OBSERVATION_NAMES)
 """Entries of the state observation that precede a task's own entries."""
@@ -103,6 +104,25 @@ COMMON_METRICS = (
            _mean_abs_torque_mNm),
 )
 """Metrics of every task."""
+
+
+def _electrical_energy(tr) -> float:
+    return float(np.sum(tr["motor_electrical_energy"][1:]))
+
+
+def _energy_per_metre(tr) -> float:
+    distance = float(tr["x"][-1] - tr["x"][0])
+    return _electrical_energy(tr) / distance if distance > 0 else float("nan")
+
+
+ENERGY_METRICS = (
+    Metric("electrical_energy_J", "electrical energy", "J", "the DC motor's electrical energy over the episode",
+           _electrical_energy),
+    Metric("energy_per_metre_J_per_m", "energy per metre", "J/m",
+           "the DC motor's electrical energy over the forward distance rolled (none if it did not roll forward)",
+           _energy_per_metre),
+)
+"""Metrics of an env with the DC motor (``motor="dc"``), whose info reports the motor's energy."""
 
 
 def control_cost(robots: Robots, action: np.ndarray, weight: float) -> np.ndarray:
