@@ -67,3 +67,22 @@ FluidRollSpeed-v0:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
+
+# The prototype (DC motor, 15-35 ms latency, sensors, ±10 % physics): the distance task's settings, and
+# the last 4 sensor observations side by side, so that the policy sees rates and its pending commands.
+FluidRollPrototype-v0:
+  n_envs: 16
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  frame_stack: 4
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"

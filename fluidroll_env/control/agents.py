@@ -22,7 +22,7 @@ SB3_ALGOS = {
     "a2c": ("stable_baselines3", "A2C"), "ddpg": ("stable_baselines3", "DDPG"), "dqn": ("stable_baselines3", "DQN"),
     "ppo": ("stable_baselines3", "PPO"), "sac": ("stable_baselines3", "SAC"), "td3": ("stable_baselines3", "TD3"),
     "ars": ("sb3_contrib", "ARS"), "crossq": ("sb3_contrib", "CrossQ"), "qrdqn": ("sb3_contrib", "QRDQN"),
-    "tqc": ("sb3_contrib", "TQC"), "trpo": ("sb3_contrib", "TRPO"),
+    "tqc": ("sb3_contrib", "TQC"), "trpo": ("sb3_contrib", "TRPO"), "ppo_lstm": ("sb3_contrib", "RecurrentPPO"),
 }
 """Algorithms an agent file may come from: name → (package, class)."""
 
@@ -30,8 +30,9 @@ SB3_ALGOS = {
 def detect_algorithm(path: str) -> str:
     """The algorithm (a key of `SB3_ALGOS`) that saved the SB3 model ``path``, read from its ``data``.
 
-    The policy's module names it (``stable_baselines3.sac.policies`` → sac); for the shared
-    actor-critic policy the saved hyper-parameters decide (``clip_range``: ppo,
+    The policy's module names it (``stable_baselines3.sac.policies`` → sac, a recurrent policy of
+    sb3-contrib → ppo_lstm); for the shared actor-critic policy the saved hyper-parameters decide
+    (``clip_range``: ppo,
     ``cg_max_steps``: trpo, else a2c), and DDPG is told from TD3 by its policy delay of 1
     with no target smoothing.
     """
@@ -42,8 +43,8 @@ def detect_algorithm(path: str) -> str:
         raise ValueError(f"{path} is not a Stable-Baselines3 model file, or not all of one (truncated or foreign?): "
                          f"{type(exc).__name__}: {exc}") from None
     module = str((data.get("policy_class") or {}).get("__module__", ""))
-    if "recurrent" in module:
-        raise ValueError(f"{path} holds a recurrent policy ({module}), which needs its hidden state; not supported")
+    if module.startswith("sb3_contrib.") and "recurrent" in module:
+        return "ppo_lstm"  # RecurrentPPO, the only recurrent algorithm, named as in rl-baselines3-zoo
     parts = module.split(".")
     algo = parts[1] if len(parts) >= 3 and parts[-1] == "policies" else "common"
     if algo == "common":
@@ -145,6 +146,13 @@ class SB3Agent(Controller):
 
     ``act`` returns ``model.predict(obs, deterministic=True)``; no normalisation wrapper is
     applied. ``path`` is a model ``.zip`` or a run folder (see `resolve_agent`).
+
+    Two kinds of agents remember: one trained on a short history of observations
+    (``frame_stack`` in its hyper-parameters: ``VecFrameStack``), whose observation space is
+    k env observations side by side, and a recurrent one (``ppo_lstm``, RecurrentPPO), whose
+    LSTM state carries the past. The agent keeps that history or state itself, exactly as the
+    training wrappers did (the k − 1 older slots zero at an episode's start; the LSTM state
+    reset), and starts it afresh at every `reset`.
     """
 
     def __init__(self, path: str, algo: str | None = None, name: str | None = None, device: str = "cpu"):
@@ -170,22 +178,63 @@ class SB3Agent(Controller):
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ValueError(f"{model_path} cannot be loaded as a {cls_name} model: {reason}") from None
         self.name = name or path
+        self.recurrent = self.algo == "ppo_lstm"
+        self.n_stack = 1
+        self._history = None
+        self._state = None
+        self._episode_start = True
 
     def prepare(self, env, seeds) -> None:
         self._check(env)
 
     def _check(self, env) -> None:
-        want, have = env.observation_space.shape, self.model.observation_space.shape
-        if want != have:
-            raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want}")
+        """The model's spaces against the env's; sets ``n_stack``, the number of observations it sees at once."""
+        space, want = self.model.observation_space, env.observation_space
+        have = space.shape
+        if have == want.shape:
+            self.n_stack = 1
+        elif len(have) == len(want.shape) == 1 and have[0] % want.shape[0] == 0 and any(
+                np.array_equal(space.low, spread(want.low, have[0] // want.shape[0]))
+                for spread in (np.repeat, np.tile)):
+            # VecFrameStack: k observations side by side, oldest first (its space's bounds are np.repeat's)
+            self.n_stack = have[0] // want.shape[0]
+        else:
+            raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want.shape}")
         if self.model.action_space.shape != env.action_space.shape:
             raise ValueError(f"agent {self.name!r} acts with shape {self.model.action_space.shape}, "
                              f"the env takes {env.action_space.shape}")
 
+    def reset(self, env) -> None:
+        super().reset(env)
+        self._check(env)
+        self._history = None
+        self._state = None
+        self._episode_start = True
+
+    def observation(self, obs) -> np.ndarray:
+        """What the model sees: ``obs``, or with frame stacking the last k observations side by side."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.n_stack == 1:
+            return obs
+        if self._history is None:
+            self._history = np.zeros(self.n_stack * obs.shape[0], dtype=np.float32)
+        else:
+            self._history = np.roll(self._history, -obs.shape[0])
+        self._history[-obs.shape[0]:] = obs
+        return self._history.copy()
+
     def act(self, obs, info):
-        action, _ = self.model.predict(obs, deterministic=True)
+        seen = self.observation(obs)
+        if self.recurrent:
+            action, self._state = self.model.predict(seen, state=self._state,
+                                                     episode_start=np.array([self._episode_start]),
+                                                     deterministic=True)
+            self._episode_start = False
+        else:
+            action, _ = self.model.predict(seen, deterministic=True)
         return np.asarray(action, dtype=np.float32).reshape(1)
 
     def details(self) -> dict:
         return {"algo": self.algo, "model": self.source["model"], "run_dir": self.source["run_dir"],
-                "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"]}
+                "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"],
+                "frame_stack": self.n_stack, "recurrent": self.recurrent}

@@ -324,16 +324,23 @@ def _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, 
 # -- after training ---------------------------------------------------------------------------------
 
 
-def benchmark_run(run_dir: str, episodes: int = 20, seed: int = 0,
-                  controllers: Sequence[str] = ("const:0.27", "const:best", "pd"), out: str | None = None,
-                  progress: bool = True, plots: bool = True) -> dict:
+def benchmark_run(run_dir: str, episodes: int = 20, seed: int = 0, controllers: Sequence[str] | None = None,
+                  out: str | None = None, progress: bool = True, plots: bool = True) -> dict:
     """Benchmark a ``train.py`` run folder's agent against the paper's constant torque, const:best and pd.
 
     The env id and env kwargs are the run's (``<env>/args.yml``); results go to
-    ``<run_dir>/benchmark/`` unless ``out`` is given, and the table is printed.
+    ``<run_dir>/benchmark/`` unless ``out`` is given, and the table is printed. By default the
+    agent meets ``const:0.27``, ``const:best`` and ``pd``, or for an env that observes its
+    sensors ``pd-estimator`` and ``pd-raw`` in place of ``pd``.
     """
+    import gymnasium as gym
+
     source = resolve_agent(run_dir)
     env_id = source["env_id"] or "FluidRoll-v0"
+    if controllers is None:
+        kwargs = {**gym.spec(env_id).kwargs, **(source["env_kwargs"] or {})}
+        sensors = kwargs.get("observation") == "sensors"
+        controllers = ("const:0.27", "const:best", *(("pd-estimator", "pd-raw") if sensors else ("pd",)))
     results = evaluate(env_id, [run_dir, *controllers], episodes=episodes, seed=seed,
                        env_kwargs=source["env_kwargs"] or {}, out=out or os.path.join(run_dir, "benchmark"),
                        progress=progress, plots=plots)

@@ -103,9 +103,9 @@ class PeriodicEvaluation(BaseCallback):
     def evaluate(self) -> bool:
         """Run one evaluation now; returns False if ``on_result`` asks to stop."""
         from stable_baselines3.common.evaluation import evaluate_policy
-        from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
+        from stable_baselines3.common.vec_env import sync_envs_normalization, unwrap_vec_normalize
 
-        if isinstance(self.training_env, VecNormalize):
+        if unwrap_vec_normalize(self.training_env) is not None:
             sync_envs_normalization(self.training_env, self.eval_env)
         self.eval_env.seed(self.seed)
         returns, lengths = evaluate_policy(
@@ -125,8 +125,8 @@ class PeriodicEvaluation(BaseCallback):
                          ep_lengths=np.array(self.lengths))
             if mean > self.best_mean:
                 atomic_save(self.model.save, os.path.join(self.run_dir, "best_model.zip"), suffix=".zip")
-                env = self.model.get_env()
-                if isinstance(env, VecNormalize) and self.params_dir is not None:
+                env = unwrap_vec_normalize(self.model.get_env())
+                if env is not None and self.params_dir is not None:
                     atomic_save(env.save, os.path.join(self.params_dir, "vecnormalize.pkl"))
         self.best_mean = max(self.best_mean, mean)
         if self.on_result is not None:
@@ -163,14 +163,14 @@ class CheckpointSaver(BaseCallback):
             self.save()
 
     def save(self) -> None:
-        from stable_baselines3.common.vec_env import VecNormalize
+        from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
         steps = self.num_timesteps
         # The replay buffer and statistics first: a model file present means its companions are too.
         if getattr(self.model, "replay_buffer", None) is not None:
             atomic_save(self.model.save_replay_buffer,
                         os.path.join(self.run_dir, f"rl_model_replay_buffer_{steps}_steps.pkl"), suffix=".pkl")
-        env = self.model.get_env()
-        if isinstance(env, VecNormalize):
+        env = unwrap_vec_normalize(self.model.get_env())
+        if env is not None:
             atomic_save(env.save, os.path.join(self.run_dir, f"rl_model_vecnormalize_{steps}_steps.pkl"))
         atomic_save(self.model.save, os.path.join(self.run_dir, f"rl_model_{steps}_steps.zip"), suffix=".zip")

@@ -2,8 +2,9 @@
 
 A file ``agents/hyperparams/<algo>.yml`` maps env ids (or ``default``) to the
 algorithm's keyword arguments plus the zoo's own keys: ``n_envs``,
-``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``, and for off-policy
-algorithms ``noise_type``/``noise_std``. ``lin_<x>`` values of
+``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``, ``frame_stack`` (the
+policy sees the last k observations side by side, ``VecFrameStack``), and for
+off-policy algorithms ``noise_type``/``noise_std``. ``lin_<x>`` values of
 ``learning_rate`` and ``clip_range`` are linear schedules from x to 0, and
 ``policy_kwargs`` may be a string such as ``"dict(net_arch=[64, 64])"``, as in
 the zoo. The same files therefore drive ``python train.py`` and
@@ -22,8 +23,8 @@ import yaml
 
 __all__ = ["HyperparamError", "load_hyperparams", "prepare_hyperparams", "parse_key_values"]
 
-ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std")
-UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "frame_stack", "noise_type", "noise_std")
+UNSUPPORTED_KEYS = ("env_wrapper", "callback", "vec_env_wrapper", "normalize_kwargs")
 
 
 class HyperparamError(ValueError):
@@ -82,8 +83,9 @@ def _eval_policy_kwargs(text: str) -> dict:
 def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters") -> dict[str, Any]:
     """Split a zoo entry into the zoo's keys and the algorithm's keyword arguments.
 
-    Returns a dict with ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``
-    and ``algo_kwargs`` (ready for the SB3 constructor, schedules and noise objects built).
+    Returns a dict with ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``,
+    ``frame_stack`` (an int ≥ 1; 1 without stacking) and ``algo_kwargs`` (ready for the SB3
+    constructor, schedules and noise objects built).
     """
     entry = dict(entry)
     bad = sorted(set(entry) & set(UNSUPPORTED_KEYS))
@@ -107,6 +109,12 @@ def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters"
         )
     if isinstance(out["normalize"], str):
         raise HyperparamError(f"{source}: normalize must be true or false, got {out['normalize']!r}")
+    stack = entry.pop("frame_stack", None)
+    if stack is None:
+        stack = 1
+    if isinstance(stack, bool) or not isinstance(stack, int) or not 1 <= stack <= 64:
+        raise HyperparamError(f"{source}: frame_stack must be an integer from 1 to 64, got {stack!r}")
+    out["frame_stack"] = stack
     noise_type = entry.pop("noise_type", None)
     for key in ("learning_rate", "clip_range"):
         value = entry.get(key)
@@ -139,13 +147,15 @@ SET_BY_TRAINER = {"seed": "--seed", "device": "--device", "tensorboard_log": "-t
 
 def _check_algo_kwargs(kwargs: dict, algo: str, source: str) -> None:
     """Raise ``HyperparamError`` for a key the algorithm's constructor does not take, listing those it does."""
+    import importlib
     import inspect
 
-    import stable_baselines3
+    from ..control.agents import SB3_ALGOS
 
-    cls = getattr(stable_baselines3, algo.upper(), None)
-    if cls is None:
+    if algo not in SB3_ALGOS:
         return
+    package, name = SB3_ALGOS[algo]
+    cls = getattr(importlib.import_module(package), name)
     taken = [name for name in inspect.signature(cls.__init__).parameters
              if name not in ("self", "policy", "env", "_init_setup_model", *SET_BY_TRAINER)]
     flags = sorted(set(kwargs) & set(SET_BY_TRAINER))

@@ -178,5 +178,6 @@ def td3(trial, n_envs: int) -> dict:
     }
 
 
-SEARCH_SPACES: dict[str, Callable[..., dict]] = {"ppo": ppo, "a2c": a2c, "sac": sac, "td3": td3}
-"""The search space of each algorithm of ``fluidroll_env.training.ALGOS``."""
+SEARCH_SPACES: dict[str, Callable[..., dict]] = {"ppo": ppo, "a2c": a2c, "sac": sac, "td3": td3, "ppo_lstm": ppo}
+"""The search space of each algorithm of ``fluidroll_env.training.ALGOS`` (RecurrentPPO searches PPO's keys; its
+LSTM keeps the size of its hyper-parameter file)."""

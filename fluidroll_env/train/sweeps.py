@@ -247,7 +247,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
 
     from ..envs.sb3 import make_sb3_env
     from .callbacks import PeriodicEvaluation
-    from .training import EVAL_SEED_OFFSET, algorithm_classes, normalized
+    from .training import EVAL_SEED_OFFSET, algorithm_classes, normalized, stacked
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -287,6 +287,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
         venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=config.seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
+        venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
         model = algorithm_classes()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device,
                                                  verbose=0, **prepared["algo_kwargs"])
         evaluation = TrialEvaluation(

@@ -51,7 +51,7 @@ from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
-    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized",
+    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized", "stacked",
 ]
 
 EVAL_SEED_OFFSET = 10_000
@@ -59,13 +59,15 @@ EVAL_SEED_OFFSET = 10_000
 
 
 def algorithm_classes() -> dict:
-    """The SB3 classes of the algorithms `train` trains, by name (imports Stable-Baselines3)."""
+    """The SB3 classes of the algorithms `train` trains, by name (imports Stable-Baselines3 and sb3-contrib)."""
+    from sb3_contrib import RecurrentPPO
     from stable_baselines3 import A2C, PPO, SAC, TD3
 
-    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
+    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ppo_lstm": RecurrentPPO}
 
 
-ALGOS = ("ppo", "sac", "td3", "a2c")
+ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
+"""The algorithms `train` trains; ``ppo_lstm`` is sb3-contrib's RecurrentPPO (rl-baselines3-zoo's name)."""
 OFF_POLICY = ("sac", "td3")
 
 
@@ -74,7 +76,7 @@ class TrainConfig:
     """Options of one training run (the command-line flags of ``train.py``)."""
 
     algo: str = "ppo"
-    """Algorithm: ppo, sac, td3 or a2c."""
+    """Algorithm: ppo, sac, td3, a2c or ppo_lstm (RecurrentPPO)."""
     env: str = "FluidRoll-v0"
     """A registered FluidRoll env id."""
     n_timesteps: int = -1
@@ -263,12 +265,12 @@ def save_run_state(model, run_dir: str, params_dir: str, env_id: str, algo: str)
 
     The companions are written first, so that a model file present means they are too.
     """
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
     if algo in OFF_POLICY and getattr(model, "replay_buffer", None) is not None:
         atomic_save(model.save_replay_buffer, os.path.join(run_dir, "replay_buffer.pkl"), suffix=".pkl")
-    venv = model.get_env()
-    if isinstance(venv, VecNormalize):
+    venv = unwrap_vec_normalize(model.get_env())  # under the frame stack, if any
+    if venv is not None:
         atomic_save(venv.save, os.path.join(params_dir, "vecnormalize.pkl"))
     path = os.path.join(run_dir, f"{env_id}.zip")
     atomic_save(model.save, path, suffix=".zip")
@@ -328,6 +330,16 @@ def normalized(venv, eval_env, normalize):
     return VecNormalize(venv, **kwargs), VecNormalize(eval_env, training=False, norm_reward=False, **kwargs)
 
 
+def stacked(venv, eval_env, frame_stack: int):
+    """Wrap the training and evaluation envs in ``VecFrameStack`` (the last ``frame_stack`` observations side by
+    side, outside any ``VecNormalize``, as rl-baselines3-zoo does) when ``frame_stack`` > 1."""
+    if frame_stack <= 1:
+        return venv, eval_env
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    return VecFrameStack(venv, frame_stack), VecFrameStack(eval_env, frame_stack)
+
+
 def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = None) -> dict:
     """Train an agent as ``config`` says; returns a summary (paths, step count, interrupted?).
 
@@ -341,7 +353,7 @@ def train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None = No
 
 def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) -> dict:
     import torch
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize, unwrap_vec_normalize
 
     from ..envs.registry import fluidroll_spec
 
@@ -381,6 +393,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
         venv = VecMonitor(venv, filename=os.path.join(run_dir, "monitor.csv"),
                           info_keywords=("x", "circulations"))
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
+        venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
 
         cls = algorithm_classes()[config.algo]
         tensorboard = config.tensorboard_log or None
@@ -388,8 +401,10 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
             folder = os.path.dirname(path)
             stats = _companion(path, "vecnormalize", os.path.join(folder, config.env, "vecnormalize.pkl"))
             if prepared["normalize"] and os.path.isfile(stats):
-                venv = _load_companion("normalisation statistics", stats,
-                                       lambda p: VecNormalize.load(p, venv.venv))
+                inner = unwrap_vec_normalize(venv)  # under the frame stack, if any
+                venv = _load_companion("normalisation statistics", stats, lambda p: VecNormalize.load(p, inner.venv))
+                if prepared["frame_stack"] > 1:
+                    venv = VecFrameStack(venv, prepared["frame_stack"])
             model = load_model(config.algo, path, env=venv, device=config.device, tensorboard_log=tensorboard)
             buffer = _companion(path, "replay_buffer", os.path.join(folder, "replay_buffer.pkl"))
             if config.algo in OFF_POLICY and os.path.isfile(buffer):
