@@ -3,10 +3,13 @@
     python evaluate.py --env FluidRoll-v0 --controllers const:0.27 const:best paper-exp pd optimal \\
         agents/pretrained/ppo-FluidRoll-v0.zip logs/sac/FluidRoll-v0_1 --episodes 20 --seed 0 --out results/
     python evaluate.py --controllers pd const:0.2 --env-kwargs max_torque:0.3e-3
+    python evaluate.py --controllers const:0.27 const:best pd --video --html --out results/
 
 Episode j starts from env.reset(seed=seed + j). Prints a Markdown table (mean ± std return,
 distance, ratios to const:best and optimal, passes over the top, mean |T_m|) and writes
-results.json, results.csv, episodes.csv, table.md and the figures into --out. The work is
+results.json, results.csv, episodes.csv, table.md and the figures into --out; --video adds
+videos/<controller>.mp4, videos/race.mp4 and videos/race.gif of the plotted episode, --html the
+offline replay page replay.html. The work is
 done by fluidroll_env.studies.evaluation; the controller specs are those of
 fluidroll_env.control.make_controller.
 """
@@ -38,6 +41,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", default="results", help="folder for results.json, the CSV files and the figures")
     p.add_argument("--plot-episode", type=int, default=0, help="index of the episode whose trajectories are plotted")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--video", action="store_true",
+                   help="write the plotted episode as videos/<controller>.mp4, videos/race.mp4 and videos/race.gif")
+    p.add_argument("--html", action="store_true",
+                   help="write the plotted episode as replay.html, a self-contained replay page for any browser")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     p.add_argument("--device", default="cpu", help="torch device of SB3 agents")
     return p.parse_args(argv)
@@ -61,6 +68,8 @@ def main(argv=None) -> int:
             plots=not args.no_plots,
             plot_episode=args.plot_episode,
             device=args.device,
+            videos=args.video,
+            replay=args.html,
         )
     except ValueError as exc:
         print(f"evaluate.py: error: {exc}", file=sys.stderr)

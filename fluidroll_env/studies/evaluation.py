@@ -11,7 +11,11 @@ metrics, and writes into ``out``:
 * ``trajectories.png``: for one representative episode (default the first, seed ``seed``)
   x(t), θ̇(t), the core's absolute angle φ = θ + γ wrapped to [−π, π], and T_m(t), one line
   per controller (the paper's Fig. 4 panels);
-* ``returns.png``: mean return ± std per controller.
+* ``returns.png``: mean return ± std per controller;
+* with ``videos``, ``videos/<controller>.mp4``, ``videos/race.mp4`` and ``videos/race.gif`` of the
+  plotted episode (`fluidroll_env.studies.video`);
+* with ``replay``, ``replay.html``, the plotted episode as an offline replay page
+  (`fluidroll_env.studies.replay`).
 
 Every file is written atomically (temporary file in the same folder, then ``os.replace``).
 
@@ -75,7 +79,10 @@ from ..control import (
 from ..control.rollout import Trajectory, run_episode
 from ..envs.tasks import COMMON_METRICS, Metric
 from ..util.progress import progress_bar
+from .recording import Recording
+from .replay import write_replay
 from .report import finite, jsonable, markdown_table, write_outputs
+from .video import check_video_support, write_videos
 
 __all__ = [
     "SCHEMA", "Metric", "COMMON_METRICS", "metrics_for", "evaluate", "evaluate_controller",
@@ -174,7 +181,7 @@ def _unique_names(controllers: list[Controller]) -> None:
 def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:0.27", "const:best", "pd"), *,
              episodes: int = 20, seed: int = 0, env_kwargs: dict | None = None, out: str | None = None,
              progress: bool = True, plots: bool = True, plot_episode: int = 0, device: str = "cpu",
-             reference_scan: bool = True) -> dict:
+             reference_scan: bool = True, videos: bool = False, replay: bool = False) -> dict:
     """Evaluate every controller spec on the same seeded episodes; returns the results (schema `SCHEMA`).
 
     Args:
@@ -190,9 +197,12 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         device: torch device of SB3 agents.
         reference_scan: if ``const:best`` is not among the controllers, still find it by the
             (cheap, batched) scan so that every controller gets a ratio to it.
+        videos: write the plotted episode's videos into ``out/videos`` (needs pygame and imageio).
+        replay: write the plotted episode's replay page ``out/replay.html``.
 
     Raises:
-        ValueError: a bad spec, episode count or env keyword (before any episode runs).
+        ValueError: a bad spec, episode count or env keyword, or videos or a replay page
+            without ``out`` or without the packages they need (before any episode runs).
     """
     import gymnasium as gym
 
@@ -204,6 +214,10 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         raise ValueError(f"plot_episode must lie in [0, {episodes - 1}], got {plot_episode}")
     if not controllers:
         raise ValueError("no controllers to evaluate")
+    if (videos or replay) and out is None:
+        raise ValueError("videos and the replay page are written into out: give an output folder")
+    if videos:
+        check_video_support()
     env_kwargs = dict(env_kwargs or {})
     specs = list(controllers)
     built = [make_controller(spec, seed=seed, progress=progress, device=device) for spec in specs]
@@ -239,6 +253,14 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
     results = _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, references)
     if out is not None:
         write_outputs(results, runs, out, plots=plots)
+        if videos or replay:
+            recording = Recording(env_id, seeds[plot_episode], [r.controller.name for r in runs],
+                                  [r.trajectory for r in runs], env.unwrapped.core.sim.params,
+                                  env.unwrapped.max_torque, env.unwrapped.dt)
+            if videos:
+                write_videos(recording, os.path.join(out, "videos"), progress=progress)
+            if replay:
+                write_replay(recording, os.path.join(out, "replay.html"))
     return results
 
 

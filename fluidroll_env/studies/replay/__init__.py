@@ -1,0 +1,104 @@
+"""The offline replay page: one self-contained HTML file that plays a recorded episode in any browser.
+
+The page draws every controller's robot on its own lane (as the videos do) with play/pause,
+a speed choice, a scrub bar and frame steps, and plots x(t), φ(t) and T_m(t) with a cursor
+that follows the time; the pattern (swing until the core's first pass over the top,
+circulation after it) and each pass over the top are shown as they happen. It loads nothing:
+the style, the player (``player.js``, plain JavaScript) and the episode data (JSON, schema
+`SCHEMA`) are inlined, so the file opens from disk, offline.
+
+    python evaluate.py --controllers const:0.27 const:best pd --html --out results/   # results/replay.html
+
+or from Python, ``write_replay(record_episode("FluidRoll-v0", ["const:0.27", "pd"]), "replay.html")``.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from importlib import resources
+
+import numpy as np
+
+from ...envs.render import PALETTE
+from ...util.atomic import write_text
+from ..recording import CONTROLLER_COLORS, Recording
+
+__all__ = ["write_replay", "replay_html", "replay_data", "SCHEMA"]
+
+SCHEMA = "fluidroll-replay/1"
+DIGITS = 6
+"""Decimals kept of every recorded value (m, rad, mN·m) in the page."""
+
+
+def _hex(rgb) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
+
+
+def _rounded(values) -> list[float]:
+    return [round(float(v), DIGITS) for v in np.asarray(values, dtype=float)]
+
+
+def replay_data(recording: Recording) -> dict:
+    """The data the page inlines (schema `SCHEMA`).
+
+    ``{"schema", "env_id", "seed", "dt" (s), "frames", "max_torque_mNm", "track_length" (m),
+    "geometry": {"body_radius", "pipe_radius", "core_diameter"} (m), "palette": {name: "#rrggbb"},
+    "controllers": [{"name", "color", "x" (m), "theta", "phi" (rad, unwrapped), "torque_mNm",
+    "circulations", "passes": [[frame, passes so far], ...]}]}``; every per-frame list has one
+    entry per control instant of that controller's episode, reset included.
+    """
+    p = recording.params
+    controllers = []
+    for i, (name, tr) in enumerate(zip(recording.names, recording.trajectories)):
+        circulations = np.asarray(tr["circulations"], dtype=int)
+        changes = np.flatnonzero(np.diff(circulations) != 0) + 1
+        controllers.append({
+            "name": name,
+            "color": CONTROLLER_COLORS[i % len(CONTROLLER_COLORS)],
+            "x": _rounded(tr["x"]),
+            "theta": _rounded(tr["theta"]),
+            "phi": _rounded(tr["theta"] + tr["gamma"]),
+            "torque_mNm": _rounded(np.asarray(tr["motor_torque"]) * 1e3),
+            "circulations": circulations.tolist(),
+            "passes": [[int(j), int(circulations[j])] for j in changes],
+        })
+    return {
+        "schema": SCHEMA,
+        "env_id": recording.env_id,
+        "seed": recording.seed,
+        "dt": recording.dt,
+        "frames": recording.num_frames,
+        "max_torque_mNm": recording.max_torque * 1e3,
+        "track_length": recording.track_length(),
+        "geometry": {"body_radius": p.body_radius, "pipe_radius": p.pipe_radius, "core_diameter": p.core_diameter},
+        "palette": {name: _hex(rgb) for name, rgb in PALETTE.items()},
+        "controllers": controllers,
+    }
+
+
+def replay_html(recording: Recording, title: str | None = None) -> str:
+    """The replay page of ``recording`` as one HTML document (nothing external)."""
+    folder = resources.files(__package__)
+    data = json.dumps(replay_data(recording), separators=(",", ":"), allow_nan=False)
+    title = title or f"{recording.env_id}: {', '.join(recording.names)}"
+    seed = "unseeded" if recording.seed is None else f"env.reset(seed={recording.seed})"
+    parts = {
+        "TITLE": html.escape(title),
+        "SUBTITLE": html.escape(f"One episode ({seed}, {recording.num_frames - 1} steps of "
+                                f"{recording.dt * 1e3:g} ms) of every controller, on the same time axis."),
+        "FOOTER": html.escape("Written by fluidroll_env.studies.replay. Keys: space plays or pauses, the arrows "
+                              "step one frame, Home and End jump to the ends; a click on a plot jumps to that time."),
+        "CSS": folder.joinpath("player.css").read_text(encoding="utf-8"),
+        "SCRIPT": folder.joinpath("player.js").read_text(encoding="utf-8"),
+        "DATA": data.replace("<", "\\u003c"),  # nothing in the data can close its <script> element
+    }
+    template = folder.joinpath("player.html").read_text(encoding="utf-8")
+    return re.sub(r"__([A-Z]+)__", lambda m: parts[m.group(1)], template)
+
+
+def write_replay(recording: Recording, path: str, title: str | None = None) -> str:
+    """Write the replay page of ``recording`` to ``path`` (atomically); returns the path."""
+    write_text(path, replay_html(recording, title))
+    return path
