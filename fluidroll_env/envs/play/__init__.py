@@ -135,6 +135,7 @@ class Player:
         self.window = pygame.display.set_mode((WIDTH, HEIGHT + PANEL_HEIGHT))
         pygame.display.set_caption(f"FluidRoll: {env_id} by hand")
         self.font = pygame.font.Font(None, 20)
+        self.small_font = pygame.font.Font(None, 18)
         self.clock = pygame.time.Clock()
         self.fps = fps or self.env.metadata["render_fps"]
         self.running = True
@@ -187,7 +188,7 @@ class Player:
         self.window.blit(pg.surfarray.make_surface(np.transpose(frame, (1, 0, 2))), (0, 0))
         pg.draw.rect(self.window, (236, 238, 242), (0, HEIGHT, WIDTH, PANEL_HEIGHT))
         top = HEIGHT + 8
-        cruise = ", cruise on (C: off)" if self.keys.cruise else ""
+        cruise = ", cruise on" if self.keys.cruise else ""
         self.window.blit(font.render(f"torque per key {self.keys.level_mNm:.3f} mN·m{cruise}", True,
                                      PALETTE["text"]), (12, top))
         # The chosen level on a 0 … max_torque bar, with the critical torque of the paper's robot.
@@ -197,11 +198,10 @@ class Player:
         if self.show_critical and CRITICAL_TORQUE_MNM < self.keys.max_mNm:
             cx = bx + bw * CRITICAL_TORQUE_MNM / self.keys.max_mNm
             pg.draw.line(self.window, PALETTE["circulation"], (cx, by - 4), (cx, by + bh + 4), 3)
-            label = font.render(f"critical {CRITICAL_TORQUE_MNM} mN·m: above it the core circulates", True,
-                                PALETTE["circulation"])
-            self.window.blit(label, (min(cx + 6, WIDTH - label.get_width() - 4), top))
-        keys = "Right/D forward   Left/A backward   C cruise   Up/Down torque (Shift: finer)   R restart   Esc quit"
-        self.window.blit(font.render(keys, True, PALETTE["text"]), (12, by + bh + 6))
+            label = font.render(f"critical torque {CRITICAL_TORQUE_MNM} mN·m", True, PALETTE["circulation"])
+            self.window.blit(label, (WIDTH - 12 - label.get_width(), top))
+        keys = "Right/D forward, Left/A back, C cruise, Up/Down torque (Shift: finer), R restart, Esc quit"
+        self.window.blit(self.small_font.render(keys, True, PALETTE["text"]), (12, by + bh + 8))
         done = self.episodes[-3:]
         if self.over:
             text = f"episode over: {done[-1].describe()}. R: again"
