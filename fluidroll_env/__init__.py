@@ -20,6 +20,7 @@ Stable-Baselines3 and are imported when first used.
 
 import importlib
 import importlib.abc
+import importlib.metadata
 import importlib.util
 import sys
 
@@ -35,7 +36,10 @@ __all__ = [
     "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "EnvSettings", "IntegratorSettings", "fluidroll_spec",
     "fluidroll_ids", "make_sb3_env", "FluidRollVecEnv",
 ]
-__version__ = "0.2.0"
+try:
+    __version__ = importlib.metadata.version("fluidroll_env")
+except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "unknown"
 
 register_envs()
 

@@ -1,7 +1,7 @@
 """An independent reference solution of the FluidRoll model for the test suite.
 
 The right-hand side below is a second, deliberately plain transcription of the
-model specification (no shared code with the package), integrated with
+model page, docs/model.md §2–§6 (no shared code with the package), integrated with
 ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-12) over the full six-state
 system. Stroke reversals are found as solve_ivp events on D_L, not from the
 package's closed form, and the reset is applied there.
@@ -47,7 +47,7 @@ def symbols(**overrides) -> dict:
 
 
 def rhs(t, x, torque, stroke, c):
-    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from the model specification."""
+    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from docs/model.md §2–§6."""
     theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x
     pi = math.pi
     A_c = pi * (c["R"] - c["r"]) ** 2

@@ -1,4 +1,4 @@
-"""FluidRollParams: the Table I defaults and every validation rule of the model specification (§7)."""
+"""FluidRollParams: the Table I defaults and every validation rule of docs/model.md §7."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 
 from fluidroll_env import FluidRollParams
 
-# MODEL.md §7, Table I, in the same order.
+# docs/model.md §7, Table I, in the same order.
 TABLE_I = {
     "body_mass": 1.0,
     "core_mass": 0.25,
@@ -68,7 +68,7 @@ def raises_naming(field, **values):
 
 
 def test_defaults_are_table_one():
-    """Every default equals Table I of the specification, and the field list is exactly Table I's."""
+    """Every default equals Table I of docs/model.md §7, and the field list is exactly Table I's."""
     p = FluidRollParams()
     assert FluidRollParams.field_names() == tuple(TABLE_I)
     for name, value in TABLE_I.items():

@@ -2,7 +2,7 @@
 
 Expected values come from the scipy reference of ``reference.py`` (a separate
 transcription of the model, DOP853 at rtol 1e-12 with event-located stroke
-reversals), from the reference values of the model specification, and from
+reversals), from the reference values of docs/model.md §10, and from
 conservation laws and symmetry. None is computed by the package under test.
 """
 
@@ -152,9 +152,9 @@ def test_long_control_steps_match_reference(variant, dt, constant_run):
     assert math.sqrt(2 * 0.05 / (k_rod * torque)) < dt
 
 
-# -- the reference values of the model specification --------------------------------------------
+# -- the reference values of docs/model.md §10 ----------------------------------------------------
 
-# T_m (N·m), θ(4 s), γ(4 s), x(4 s), pattern: MODEL.md §10, printed to 4 decimals.
+# T_m (N·m), θ(4 s), γ(4 s), x(4 s), pattern: docs/model.md §10, printed to 4 decimals.
 REFERENCE_VALUES = [
     (0.24e-3, 40.9414, -41.4904, 5.9365, "swing"),
     (0.25e-3, 24.2755, -66.7759, 3.5200, "circulation"),
@@ -179,7 +179,7 @@ def test_reference_values_of_the_specification(torque, theta, gamma, x, pattern,
 
 
 def test_max_core_angle_of_the_swing_at_0_24(constant_run):
-    """At 0.24 mN·m the largest |φ| over 4 s is 1.583 rad, as the specification's table says."""
+    """At 0.24 mN·m the largest |φ| over 4 s is 1.583 rad, as docs/model.md §10's table says."""
     # The torque is constant, so a finer control step samples the same trajectory densely.
     episode = constant_run(0.24e-3, dt=0.0005, steps=8000, max_episode_steps=8000)
     phi = episode["theta"] + episode["gamma"]

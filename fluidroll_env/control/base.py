@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from ..physics.settings import EnvSettings
+
 __all__ = ["Controller", "ZeroTorque", "ConstantTorque", "PaperExponential"]
 
 
@@ -23,8 +25,9 @@ class Controller:
     name = "controller"
 
     def __init__(self):
-        self.dt = 0.02
-        self.max_torque = 0.4e-3
+        defaults = EnvSettings()
+        self.dt = defaults.dt
+        self.max_torque = defaults.max_torque
 
     def prepare(self, env, seeds) -> None:
         """Called once before the episodes ``env.reset(seed=s)`` for ``s`` in ``seeds``; nothing by default."""

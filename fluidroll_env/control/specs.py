@@ -24,15 +24,17 @@ from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import BestConstantTorque
 
-__all__ = ["CONTROLLER_KINDS", "PD_GAINS", "make_controller"]
+__all__ = ["CONTROLLER_KINDS", "pd_gains", "make_controller"]
 
 
-PD_GAINS = tuple(dict.fromkeys(name for task in TASKS.values() for name in task.baseline_gains))
-"""The outer-loop gains of every registered task's classical baseline (options of ``pd``)."""
+def pd_gains() -> tuple[str, ...]:
+    """The outer-loop gains of every registered task's classical baseline: the options of ``pd`` besides kp, kd."""
+    return tuple(dict.fromkeys(name for task in TASKS.values() for name in task.baseline_gains))
+
 
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
-    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]",
+    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in pd_gains())}]",
     "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..]", "<model>.zip", "<algo>:<model>.zip",
     "<run folder>",
 )
@@ -93,7 +95,7 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
             raise ValueError(f"controller {spec!r}: const needs a torque in mN·m or 'best', got {arg!r}") from None
         return ConstantTorque(value)
     if kind == "pd":
-        opts = _options(spec, arg, {"kp": float, "kd": float, **dict.fromkeys(PD_GAINS, float)})
+        opts = _options(spec, arg, {"kp": float, "kd": float, **dict.fromkeys(pd_gains(), float)})
         renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
         ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec

@@ -1,7 +1,7 @@
 """The FluidRoll model's right-hand side: the one source of truth for the physics.
 
 Every function here implements an equation of the paper (numbers in the
-comments) as settled by the project's model specification. The scalar
+comments) as settled by the project's model page, docs/model.md §2–§6. The scalar
 functions are compiled with numba and shared by the integrator; the batched
 functions at the bottom are the public, testable API.
 

@@ -73,7 +73,10 @@ from ..control import (
     resolve_agent,
 )
 from ..control.rollout import Trajectory, run_episode
+from ..envs.registry import fluidroll_ids
+from ..envs.single import FluidRollEnv
 from ..envs.tasks import COMMON_METRICS, Metric
+from ..physics.settings import EnvSettings
 from ..util.progress import progress_bar
 from .report import finite, jsonable, markdown_table, write_outputs
 
@@ -196,8 +199,6 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
     """
     import gymnasium as gym
 
-    import fluidroll_env  # noqa: F401  (registers the envs)
-
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if not 0 <= plot_episode < episodes:
@@ -212,10 +213,10 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         env = gym.make(env_id, **env_kwargs)
     except gym.error.Error as exc:
         raise ValueError(f"cannot make env {env_id!r}: {exc} "
-                         f"Registered FluidRoll ids: {', '.join(fluidroll_env.fluidroll_ids())}") from None
+                         f"Registered FluidRoll ids: {', '.join(fluidroll_ids())}") from None
     except TypeError as exc:
-        valid = [*(n for n in inspect.signature(fluidroll_env.FluidRollEnv).parameters if n != "setting_kwargs"),
-                 *fluidroll_env.EnvSettings.field_names()]
+        valid = [*(n for n in inspect.signature(FluidRollEnv).parameters if n != "setting_kwargs"),
+                 *EnvSettings.field_names()]
         raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}; "
                          f"FluidRoll envs take {', '.join(valid)}") from None
     seeds = [int(seed) + j for j in range(episodes)]
@@ -265,12 +266,16 @@ def _ratio(mean: float, ref: dict | None):
 
 
 def _versions() -> dict:
+    import importlib.metadata
+
     import gymnasium
 
-    import fluidroll_env
-
+    try:
+        version = importlib.metadata.version("fluidroll_env")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        version = None
     out = {"python": platform.python_version(), "numpy": np.__version__, "gymnasium": gymnasium.__version__,
-           "fluidroll_env": getattr(fluidroll_env, "__version__", None)}
+           "fluidroll_env": version}
     if "stable_baselines3" in sys.modules:
         out["stable_baselines3"] = sys.modules["stable_baselines3"].__version__
     return out
