@@ -113,8 +113,6 @@ def record_episode(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("
     """
     import gymnasium as gym
 
-    import fluidroll_env  # noqa: F401  (registers the envs)
-
     built = [make_controller(spec, seed=seed, device=device) for spec in controllers]
     if not built:
         raise ValueError("no controllers to record")
