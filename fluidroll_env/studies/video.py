@@ -117,7 +117,8 @@ def write_videos(recording: Recording, folder: str, *, fps: float | None = None,
         folder: where the files go (created if needed).
         fps: frames per second of the MP4 files (default: one frame per control step, real time).
         gif_fps: frames per second of the GIF (it shows every k-th control instant, in real time).
-        lane_size, gif_lane_size: one lane's width and height in pixels, in the race MP4 and GIF.
+        lane_size: one lane's width and height in pixels in the race MP4.
+        gif_lane_size: the same in the GIF.
         progress: show a progress bar per file.
 
     Returns:

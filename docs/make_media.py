@@ -1,0 +1,102 @@
+"""Draw the documentation's pictures: the robot, every env id's GIF, and the race of the README.
+
+    python docs/make_media.py                 # all of them
+    python docs/make_media.py race            # only the race (after shipping a new agent)
+    python docs/make_media.py picture envs    # the others
+
+* ``picture``: ``docs/figures/fluidroll.png``, FluidRoll-v0 at 0.24 mN·m from rest, at the frame
+  where the core is farthest forward;
+* ``envs``: ``docs/figures/envs/<id>.gif`` for every id of the registry, the ``pd`` controller
+  on ``env.reset(seed=0)``, 360 × 240 pixels at 12.5 frames per second (real time);
+* ``race``: ``docs/figures/race.gif``, the ``videos/race.gif`` that
+  ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
+  --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder.
+
+Run from the repository root. Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+
+import gymnasium as gym
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import fluidroll_env  # noqa: E402,F401  (registers the envs)
+from fluidroll_env.envs.registry import ENV_IDS  # noqa: E402
+from fluidroll_env.util.atomic import atomic_save  # noqa: E402
+
+FIGURES = os.path.join(ROOT, "docs", "figures")
+RACE_CONTROLLERS = ["const:0.27", "const:best", "pd", "agents/pretrained/ppo-FluidRoll-v0.zip"]
+
+
+def picture() -> str:
+    """The robot under 0.24 mN·m from rest, at the frame where the core is farthest forward."""
+    from PIL import Image
+
+    env = gym.make("FluidRoll-v0", render_mode="rgb_array", reset_noise_scale=0.0)
+    env.reset(seed=0)
+    best, frame = 0.0, None
+    for _ in range(150):
+        _, _, _, _, info = env.step(np.array([0.24 / 0.4], dtype=np.float32))
+        forward = -np.sin(info["theta"] + info["gamma"])  # the core's forward offset over r
+        if forward > best:
+            best, frame = forward, env.render()
+    env.close()
+    path = os.path.join(FIGURES, "fluidroll.png")
+    atomic_save(lambda tmp: Image.fromarray(frame).save(tmp, format="PNG", optimize=True), path, suffix=".png")
+    return path
+
+
+def envs() -> list[str]:
+    """One GIF per registered id: the pd controller on the episode env.reset(seed=0)."""
+    from fluidroll_env.studies.recording import record_episode
+    from fluidroll_env.studies.video import controller_frames, write_gif
+
+    paths = []
+    for env_id in ENV_IDS:
+        recording = record_episode(env_id, ["pd"], seed=0)
+        every = 4
+        frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240))) if k % every == 0)
+        path = os.path.join(FIGURES, "envs", f"{env_id}.gif")
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        paths.append(write_gif(path, frames, 1.0 / (recording.dt * every), colors=48))
+    return paths
+
+
+def race() -> str:
+    """The README's race: evaluate.py --video's race.gif, copied into docs/figures."""
+    import evaluate
+
+    with tempfile.TemporaryDirectory() as out:
+        status = evaluate.main(["--controllers", *RACE_CONTROLLERS, "--video", "--no-plots", "--out", out])
+        if status != 0:
+            raise SystemExit(status)
+        path = os.path.join(FIGURES, "race.gif")
+        atomic_save(lambda tmp: shutil.copyfile(os.path.join(out, "videos", "race.gif"), tmp), path, suffix=".gif")
+    return path
+
+
+def main(argv: list[str]) -> int:
+    jobs = {"picture": picture, "envs": envs, "race": race}
+    wanted = argv or list(jobs)
+    unknown = [w for w in wanted if w not in jobs]
+    if unknown:
+        print(f"make_media.py: error: unknown {unknown}; choose from {', '.join(jobs)}", file=sys.stderr)
+        return 2
+    os.chdir(ROOT)
+    for name in wanted:
+        made = jobs[name]()
+        for path in made if isinstance(made, list) else [made]:
+            print(f"{os.path.relpath(path, ROOT)}: {os.path.getsize(path) / 1e3:.0f} kB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
