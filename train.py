@@ -3,7 +3,7 @@
     python train.py                                  # PPO on FluidRoll-v0, the defaults
     python train.py --algo sac -n 200000 --seed 1
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
-    python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (README, "Hyper-parameter sweeps")
+    python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (docs/sweeps.md)
 
 Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
 (rl-baselines3-zoo's format); command-line values override them. Runs are
@@ -61,9 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")
     s = p.add_argument_group(
         "hyper-parameter sweep",
-        "--optimize searches agents/hyperparams' keys with Optuna (fluidroll_env/search_spaces.py); -n, --n-envs, "
-        "--seed, --env-kwargs, --eval-episodes and -f apply to every trial, --hyperparams values are fixed. "
-        "See the README, section \"Hyper-parameter sweeps\".",
+        "--optimize searches agents/hyperparams' keys with Optuna (fluidroll_env/train/search_spaces.py); -n, "
+        "--n-envs, --seed, --env-kwargs, --eval-episodes and -f apply to every trial, --hyperparams values are fixed. "
+        "See docs/sweeps.md.",
     )
     s.add_argument("-optimize", "--optimize", "--optimize-hyperparameters", dest="optimize", action="store_true",
                    help="run a hyper-parameter sweep instead of one training run")

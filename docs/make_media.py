@@ -12,11 +12,12 @@
   ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
   --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder.
 
-Run from the repository root. Every file is written atomically.
+``--out FOLDER`` writes into another folder than ``docs/figures``. Every file is written atomically.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import sys
@@ -33,10 +34,11 @@ from fluidroll_env.envs.registry import ENV_IDS  # noqa: E402
 from fluidroll_env.util.atomic import atomic_save  # noqa: E402
 
 FIGURES = os.path.join(ROOT, "docs", "figures")
+JOBS = ("picture", "envs", "race")
 RACE_CONTROLLERS = ["const:0.27", "const:best", "pd", "agents/pretrained/ppo-FluidRoll-v0.zip"]
 
 
-def picture() -> str:
+def picture(figures: str = FIGURES) -> str:
     """The robot under 0.24 mN·m from rest, at the frame where the core is farthest forward."""
     from PIL import Image
 
@@ -49,12 +51,12 @@ def picture() -> str:
         if forward > best:
             best, frame = forward, env.render()
     env.close()
-    path = os.path.join(FIGURES, "fluidroll.png")
+    path = os.path.join(figures, "fluidroll.png")
     atomic_save(lambda tmp: Image.fromarray(frame).save(tmp, format="PNG", optimize=True), path, suffix=".png")
     return path
 
 
-def envs() -> list[str]:
+def envs(figures: str = FIGURES) -> list[str]:
     """One GIF per registered id: the pd controller on the episode env.reset(seed=0)."""
     from fluidroll_env.studies.recording import record_episode
     from fluidroll_env.studies.video import controller_frames, write_gif
@@ -64,13 +66,13 @@ def envs() -> list[str]:
         recording = record_episode(env_id, ["pd"], seed=0)
         every = 4
         frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240))) if k % every == 0)
-        path = os.path.join(FIGURES, "envs", f"{env_id}.gif")
+        path = os.path.join(figures, "envs", f"{env_id}.gif")
         os.makedirs(os.path.dirname(path), exist_ok=True)
         paths.append(write_gif(path, frames, 1.0 / (recording.dt * every), colors=48))
     return paths
 
 
-def race() -> str:
+def race(figures: str = FIGURES) -> str:
     """The README's race: evaluate.py --video's race.gif, copied into docs/figures."""
     import evaluate
 
@@ -78,25 +80,28 @@ def race() -> str:
         status = evaluate.main(["--controllers", *RACE_CONTROLLERS, "--video", "--no-plots", "--out", out])
         if status != 0:
             raise SystemExit(status)
-        path = os.path.join(FIGURES, "race.gif")
+        path = os.path.join(figures, "race.gif")
         atomic_save(lambda tmp: shutil.copyfile(os.path.join(out, "videos", "race.gif"), tmp), path, suffix=".gif")
     return path
 
 
-def main(argv: list[str]) -> int:
-    jobs = {"picture": picture, "envs": envs, "race": race}
-    wanted = argv or list(jobs)
-    unknown = [w for w in wanted if w not in jobs]
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Draw the documentation's pictures.")
+    p.add_argument("jobs", nargs="*", metavar="JOB", help=f"what to draw, any of {', '.join(JOBS)} (default: all)")
+    p.add_argument("--out", default=FIGURES, help="folder of the pictures")
+    args = p.parse_args(argv)
+    unknown = [job for job in args.jobs if job not in JOBS]
     if unknown:
-        print(f"make_media.py: error: unknown {unknown}; choose from {', '.join(jobs)}", file=sys.stderr)
-        return 2
-    os.chdir(ROOT)
-    for name in wanted:
-        made = jobs[name]()
+        p.error(f"unknown {', '.join(unknown)}; choose from {', '.join(JOBS)}")
+    jobs = {"picture": picture, "envs": envs, "race": race}
+    out = os.path.abspath(args.out)
+    os.chdir(ROOT)  # evaluate.py's agent paths are relative to the repository
+    for name in args.jobs or JOBS:
+        made = jobs[name](out)
         for path in made if isinstance(made, list) else [made]:
-            print(f"{os.path.relpath(path, ROOT)}: {os.path.getsize(path) / 1e3:.0f} kB")
+            print(f"{os.path.relpath(path)}: {os.path.getsize(path) / 1e3:.0f} kB")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
