@@ -199,7 +199,10 @@ class FluidRollVectorEnv(VectorEnv):
 
     # -- rendering -----------------------------------------------------------------------
     def render(self):
-        """A tuple of N RGB frames in ``"rgb_array"`` mode (None without a render mode)."""
+        """A tuple of N (400, 600, 3) uint8 frames, one per sub-env, in ``"rgb_array"`` mode (None without one).
+
+        Gymnasium's ``gymnasium.wrappers.vector.RecordVideo`` records them, tiled side by side.
+        """
         if self.render_mode is None:
             gym.logger.warn("You are calling render method without specifying any render mode.")
             return None
