@@ -142,3 +142,21 @@ def test_videos_need_an_output_folder():
         evaluate("FluidRoll-v0", ["const:0.27"], episodes=1, videos=True, out=None)
     with pytest.raises(ValueError, match="output folder"):
         evaluate("FluidRoll-v0", ["const:0.27"], episodes=1, replay=True, out=None)
+
+
+def test_an_episode_that_ends_early_holds_its_last_picture():
+    """Controllers whose episodes end at different steps share one time axis; the shorter one stands still."""
+    from fluidroll_env.studies.video import race_frames
+
+    env = gym.make("FluidRoll-v0")
+    long = run_episode(env, ConstantTorque(0.27), seed=0, max_steps=30)
+    short = run_episode(env, ConstantTorque(0.2), seed=0, max_steps=10)
+    recording = Recording("FluidRoll-v0", 0, ["long", "short"], [long, short], env.unwrapped.params,
+                          env.unwrapped.max_torque, env.unwrapped.dt)
+    env.close()
+    assert recording.num_frames == 31
+    frames = list(race_frames(recording, (320, 100)))
+    assert len(frames) == 31 and frames[0].shape == (200, 320, 3)
+    held, last = recording.view(1, 30), recording.view(1, 10)
+    assert (held.x, held.phi, held.theta) == (last.x, last.phi, last.theta) and held.time == pytest.approx(0.6)
+    assert recording.lanes(30)[0].positions == (float(long["x"][30]), float(short["x"][10]))
