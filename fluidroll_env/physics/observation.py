@@ -33,7 +33,8 @@ OBSERVATION_HIGH = np.array([1.0, 1.0, 10.0, 10.0, 1.0, 10.0, 1.0], dtype=np.flo
 
 
 @njit(**KERNEL_OPTIONS)
-def _observe(states, param_matrix, low, high, out):
+def observe(states, param_matrix, out):
+    """Write the state observation of every robot into ``out`` ((N, 7) float32), clipped to its bounds."""
     for i in range(states.shape[0]):
         s = states[i]
         phi = s[THETA] + s[GAMMA]
@@ -45,10 +46,4 @@ def _observe(states, param_matrix, low, high, out):
         out[i, 5] = s[ROD_VELOCITY] / ROD_VELOCITY_SCALE
         out[i, 6] = s[STROKE]
         for k in range(7):
-            out[i, k] = min(max(out[i, k], low[k]), high[k])
-
-
-def observe(states: np.ndarray, param_matrix: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Write the state observation of every robot into ``out`` ((N, 7) float32), clipped to its bounds."""
-    _observe(states, param_matrix, OBSERVATION_LOW, OBSERVATION_HIGH, out)
-    return out
+            out[i, k] = min(max(out[i, k], OBSERVATION_LOW[k]), OBSERVATION_HIGH[k])

@@ -102,7 +102,8 @@ class FluidRollSimulator:
     Attributes (arrays with one row per robot): ``states`` (N, 7) float64 in the column
     order of `fluidroll_env.physics.dynamics`; ``time`` (s); ``motor_torque`` (N·m) of the last
     step; ``circulations``, passes over the top since the episode started; ``prev_theta``, θ
-    before the last step (rad); ``task_state`` (N, k), the task variables.
+    before the last step (rad); ``task_state`` (N, k), the task variables. ``settings`` may be
+    replaced by another `EnvSettings` between steps.
     """
 
     def __init__(self, num_robots: int, params=None, settings: EnvSettings | None = None, task_state_size: int = 0):
@@ -113,6 +114,7 @@ class FluidRollSimulator:
         self.settings = settings if settings is not None else EnvSettings()
         if not isinstance(self.settings, EnvSettings):
             raise ValueError(f"settings must be an EnvSettings, got {self.settings!r}")
+        self._scalars_of = None  # the settings `_step_scalars` were computed from
         self.row_params = [self.params] * n
         self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
         self.states = rest_state(n)
@@ -147,13 +149,15 @@ class FluidRollSimulator:
         (N,) bool mask of robots whose integration failed (non-finite or exploding state, see
         `integrate.advance_one`): their step is undone, their state and clock stay as they were.
         """
-        s = self.settings
-        i = s.integrator
+        if self.settings is not self._scalars_of:  # settings are replaced, never changed: compare identities
+            s, i = self.settings, self.settings.integrator
+            self._step_scalars = (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol)
+            self._scalars_of = s
         run_rows(
             _step_rows,
             (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
              self.motor_torque),
-            (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol),
+            self._step_scalars,
         )
         return self.passes < 0
 

@@ -32,14 +32,11 @@ class Robots:
     (N, k) variables, which the task may update in place.
     """
 
-    __slots__ = ("_sim",)
+    __slots__ = ("_sim", "num_robots")
 
     def __init__(self, sim):
         self._sim = sim
-
-    @property
-    def num_robots(self) -> int:
-        return self._sim.num_robots
+        self.num_robots = sim.num_robots
 
     @property
     def x(self) -> np.ndarray:

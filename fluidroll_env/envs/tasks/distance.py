@@ -40,8 +40,9 @@ class DistanceTask(Task):
     )
 
     def step(self, robots, action):
+        weight = robots.ctrl_cost_weight
         terms = {
             "distance": robots.displacement,
-            "control": control_cost(robots, action, robots.ctrl_cost_weight * robots.dt),
+            "control": control_cost(robots, action, weight * robots.dt if weight else 0.0),
         }
         return terms, np.zeros(robots.num_robots, dtype=bool)
