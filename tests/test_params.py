@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 from fluidroll_env import FluidRollParams
+from fluidroll_env.physics.params import field_limits
 
 # docs/model.md §7, Table I, in the same order.
 TABLE_I = {
@@ -208,3 +211,100 @@ def test_env_rejects_bad_params(params, field):
     with pytest.raises(ValueError) as excinfo:
         gym.make("FluidRoll-v0", params=params)
     assert field in str(excinfo.value)
+
+
+# -- parameter files ----------------------------------------------------------------------------------
+
+FITTED = {"drag_coefficient": 0.96, "screw_efficiency": 0.864, "injection_line_height": 0.01, "head_loss": "force"}
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yml", ".yaml"])
+def test_params_file_round_trip(tmp_path, suffix):
+    """to_file writes every field; from_file reads back the same value, whatever the format."""
+    p = FluidRollParams(**FITTED)
+    path = tmp_path / f"robot{suffix}"
+    p.to_file(path, metadata={"source": "a test"})
+    assert FluidRollParams.from_file(path) == p
+    assert FluidRollParams.from_file(str(path)) == p
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".tmp")]  # written atomically
+
+
+def test_params_file_json_content(tmp_path):
+    """The JSON file holds the schema, every field by name and the metadata."""
+    path = tmp_path / "robot.json"
+    FluidRollParams(**FITTED).to_file(path, metadata={"fitted": ["drag_coefficient"]})
+    data = json.loads(path.read_text())
+    assert data["schema"] == "fluidroll-params/1"
+    assert data["params"] == {**TABLE_I, **FITTED}
+    assert data["metadata"] == {"fitted": ["drag_coefficient"]}
+
+
+def test_params_file_may_name_only_some_fields(tmp_path):
+    """A hand-written file of field: value pairs overrides those fields; the others keep Table I."""
+    path = tmp_path / "robot.yml"
+    path.write_text("core_mass: 0.3\npipe_reynolds_speed: pump\n")
+    p = FluidRollParams.from_file(path)
+    assert p == FluidRollParams(core_mass=0.3, pipe_reynolds_speed="pump")
+
+
+def test_params_file_reaches_the_env(tmp_path):
+    """A parameter file's path is accepted wherever params are: gym.make builds the robot it describes."""
+    path = tmp_path / "robot.json"
+    FluidRollParams(**FITTED).to_file(path)
+    env = gym.make("FluidRoll-v0", params=str(path))
+    assert env.unwrapped.core.sim.params == FluidRollParams(**FITTED)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "expected"),
+    [
+        ("missing.json", None, "no such file"),
+        ("robot.txt", "core_mass: 0.3", "must end in"),
+        ("robot.json", '{"core_mass": 0.3,\n "rod_mass": }', "line 2, column"),
+        ("robot.yml", "core_mass: [0.3\n", "not valid YAML"),
+        ("robot.json", "[0.3]", "mapping"),
+        ("robot.json", '{"core_mas": 0.3}', "core_mas"),
+        ("robot.json", '{"core_mass": -1}', "core_mass must be > 0"),
+        ("robot.json", '{"core_mass": NaN}', "core_mass must be finite"),
+        ("robot.json", '{"schema": "fluidroll-params/9", "params": {}}', "schema"),
+        ("robot.json", '{"schema": "fluidroll-params/1", "params": {}, "notes": 1}', "notes"),
+    ],
+    ids=["missing", "suffix", "json-syntax", "yaml-syntax", "not-mapping", "unknown", "invalid", "nan", "schema",
+         "extra-entry"],
+)
+def test_bad_params_files_get_one_line_errors(tmp_path, name, text, expected):
+    """A bad parameter file raises a one-line ValueError that names the file and what is wrong."""
+    path = tmp_path / name
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(ValueError) as excinfo:
+        FluidRollParams.from_file(path)
+    message = str(excinfo.value)
+    assert str(path) in message and expected in message and "\n" not in message, message
+
+
+@pytest.mark.parametrize("field", NUMERIC_FIELDS)
+def test_field_limits_are_the_validation_rules(field):
+    """Just inside the limits of field_limits a value is valid; just outside (or on an excluded limit) not."""
+    low, high = field_limits(field)
+    nominal = TABLE_I[field]
+    assert low <= nominal <= high
+    for limit, side in ((low, -1), (high, 1)):
+        if not math.isfinite(limit):
+            continue
+        inside = limit - side * 1e-9 * max(abs(limit), 1.0)
+        outside = limit + side * 1e-6 * max(abs(limit), 1.0)
+        FluidRollParams(**{field: inside})
+        with pytest.raises(ValueError):
+            FluidRollParams(**{field: outside})
+
+
+def test_field_limits_follow_the_other_fields():
+    """The coupled rules use the other fields' values: r < R, m_c above the displaced fluid's mass."""
+    p = FluidRollParams(body_radius=0.15)
+    assert field_limits("pipe_radius", p)[1] == 0.15
+    assert field_limits("core_mass", FluidRollParams(fluid_density=2000.0))[0] == pytest.approx(
+        2000.0 * 4.0 * math.pi * 0.014**3 / 3.0)
+    with pytest.raises(ValueError, match="head_loss"):
+        field_limits("head_loss")

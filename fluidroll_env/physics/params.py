@@ -10,13 +10,24 @@ they can never go stale when a field is overridden.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FluidRollParams", "randomization_ranges", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES"]
+from ..util.atomic import write_json, write_text
+
+__all__ = [
+    "FluidRollParams", "randomization_ranges", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES", "PARAMS_FILE_SCHEMA",
+    "field_limits",
+]
+
+PARAMS_FILE_SCHEMA = "fluidroll-params/1"
+"""The ``schema`` entry of a parameter file written by `FluidRollParams.to_file`."""
+PARAMS_FILE_SUFFIXES = (".json", ".yml", ".yaml")
 
 PIPE_REYNOLDS_SPEEDS = ("core", "pump")
 HEAD_LOSS_FORMS = ("paper", "force")
@@ -69,6 +80,10 @@ class FluidRollParams:
     0 < r < R; D_1 < D_2; 0 < η ≤ 1; m' > 0 (the core must sink); the inertia,
     loss and friction coefficients must be ≥ 0; ``reynolds_min`` > 0; every
     number finite; the two model switches one of their listed values.
+
+    Parameter files: `to_file` writes every field to a JSON (``.json``) or YAML (``.yml``,
+    ``.yaml``; needs pyyaml) file, `from_file` reads one back (see `from_file` for the format).
+    A file path is accepted wherever params are (``gym.make("FluidRoll-v0", params="fit.json")``).
 
     Example:
         >>> from fluidroll_env import FluidRollParams
@@ -205,14 +220,87 @@ class FluidRollParams:
 
     @classmethod
     def coerce(cls, params) -> FluidRollParams:
-        """A `FluidRollParams` from itself, a mapping of field overrides, or None (the defaults)."""
+        """A `FluidRollParams` from itself, a mapping of field overrides, a parameter file's path, or None."""
         if params is None:
             return cls()
         if isinstance(params, cls):
             return params
         if isinstance(params, Mapping):
             return cls().replace(**dict(params))
-        raise ValueError(f"params must be a FluidRollParams or a mapping of its fields, got {type(params).__name__}")
+        if isinstance(params, (str, os.PathLike)):
+            return cls.from_file(params)
+        raise ValueError(f"params must be a FluidRollParams, a mapping of its fields or a parameter file's path, "
+                         f"got {type(params).__name__}")
+
+    # -- parameter files -------------------------------------------------------------------
+    def to_file(self, path: str | os.PathLike, metadata: Mapping | None = None) -> None:
+        """Write every field to ``path`` (JSON for ``.json``, YAML for ``.yml``/``.yaml``), atomically.
+
+        The file holds ``{"schema": "fluidroll-params/1", "params": {field: value, ...}}`` and, if
+        given, ``"metadata"``: free-form information (where the values come from) that
+        `from_file` ignores. Raises ``ValueError`` for another extension, or YAML without pyyaml.
+        """
+        path = os.fspath(path)
+        suffix = _params_file_suffix(path)
+        data = {"schema": PARAMS_FILE_SCHEMA, "params": self.to_dict()}
+        if metadata:
+            data["metadata"] = dict(metadata)
+        if suffix == ".json":
+            write_json(path, data, allow_nan=False)
+        else:
+            write_text(path, _yaml_module(path).safe_dump(data, sort_keys=False, allow_unicode=True))
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> FluidRollParams:
+        """Read a parameter file (JSON for ``.json``, YAML for ``.yml``/``.yaml``).
+
+        The file is a mapping: either the form `to_file` writes (``schema``, ``params`` and an
+        optional ``metadata``, which is ignored), or simply ``field: value`` pairs. Fields it
+        does not name keep their Table I defaults. Raises a one-line ``ValueError`` naming the
+        file for a missing or unreadable file, a syntax error (with its line), an unknown field
+        or an invalid value.
+        """
+        path = os.fspath(path)
+        suffix = _params_file_suffix(path)
+        try:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+        except FileNotFoundError:
+            raise ValueError(f"params file {path}: no such file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"params file {path} cannot be read: {exc}") from None
+        if suffix == ".json":
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"params file {path}, line {exc.lineno}, column {exc.colno}: not valid JSON: "
+                                 f"{exc.msg}") from None
+        else:
+            yaml = _yaml_module(path)
+            try:
+                data = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                mark = getattr(exc, "problem_mark", None)
+                where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+                problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+                raise ValueError(f"params file {path}{where}: not valid YAML: {problem}") from None
+        if not isinstance(data, Mapping):
+            raise ValueError(f"params file {path} must hold a mapping of parameter names to values, "
+                             f"got {type(data).__name__}")
+        if "params" in data or "schema" in data:
+            extra = sorted(set(data) - {"schema", "params", "metadata"})
+            if data.get("schema", PARAMS_FILE_SCHEMA) != PARAMS_FILE_SCHEMA:
+                raise ValueError(f"params file {path}: schema {data['schema']!r} is not {PARAMS_FILE_SCHEMA!r}")
+            if extra:
+                raise ValueError(f"params file {path}: unknown entries {extra}; a file holds schema, params and "
+                                 "metadata")
+            data = data.get("params")
+            if not isinstance(data, Mapping):
+                raise ValueError(f"params file {path}: 'params' must be a mapping of parameter names to values")
+        try:
+            return cls().replace(**{str(k): v for k, v in data.items()})
+        except ValueError as exc:
+            raise ValueError(f"params file {path}: {exc}") from None
 
 
 STANDARD_RANDOMIZATION = {
@@ -275,6 +363,56 @@ def randomization_ranges(spec, params: FluidRollParams) -> tuple[tuple[str, floa
                 ) from None
         ranges.append((name, low, high))
     return tuple(ranges)
+
+
+def field_limits(name: str, params: FluidRollParams | None = None) -> tuple[float, float]:
+    """The interval ``(low, high)`` of values of field ``name`` that the validation rules allow.
+
+    The other fields are held at their values in ``params`` (default: Table I). The limits
+    themselves may be excluded: a value must be > 0 for a positive field, r < R, D_1 < D_2 and
+    the core must sink (m' > 0); η ≤ 1 and the ≥ 0 fields include their limit. Used as the
+    bounds of a parameter fit. Raises ``ValueError`` for an unknown field or a model switch.
+    """
+    p = FluidRollParams() if params is None else params
+    if name in MODEL_SWITCHES or name not in FluidRollParams.field_names():
+        numeric = [n for n in FluidRollParams.field_names() if n not in MODEL_SWITCHES]
+        raise ValueError(f"{name!r} is not a numeric FluidRollParams field; numeric fields: {', '.join(numeric)}")
+    low, high = -math.inf, math.inf
+    if name in _POSITIVE or name in _NON_NEGATIVE:
+        low = 0.0
+    # the core's radius R − r at which it would just float (m' = 0): 4π ρ (R − r)³ / 3 = m_c
+    float_gap = (3.0 * p.core_mass / (4.0 * math.pi * p.fluid_density)) ** (1.0 / 3.0)
+    if name == "screw_efficiency":
+        high = 1.0
+    elif name == "pipe_radius":
+        low, high = max(low, p.body_radius - float_gap), p.body_radius
+    elif name == "body_radius":
+        low, high = max(low, p.pipe_radius), p.pipe_radius + float_gap
+    elif name == "rod_diameter":
+        high = p.piston_diameter
+    elif name == "piston_diameter":
+        low = max(low, p.rod_diameter)
+    elif name == "core_mass":
+        low = max(low, p.fluid_density * p.core_volume)
+    elif name == "fluid_density":
+        high = p.core_mass / p.core_volume
+    return low, high
+
+
+def _params_file_suffix(path: str) -> str:
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix not in PARAMS_FILE_SUFFIXES:
+        raise ValueError(f"params file {path}: the name must end in {', '.join(PARAMS_FILE_SUFFIXES)} "
+                         "(JSON or YAML)")
+    return suffix
+
+
+def _yaml_module(path: str):
+    try:
+        import yaml
+    except ImportError:
+        raise ValueError(f"params file {path}: YAML files need pyyaml (pip install pyyaml); or use .json") from None
+    return yaml
 
 
 _POSITIVE = frozenset(
