@@ -308,3 +308,14 @@ def test_field_limits_follow_the_other_fields():
         2000.0 * 4.0 * math.pi * 0.014**3 / 3.0)
     with pytest.raises(ValueError, match="head_loss"):
         field_limits("head_loss")
+
+
+def test_field_units_name_every_field():
+    """FIELD_UNITS gives a unit to every field, the same as the class docstring's table."""
+    from fluidroll_env.physics.params import FIELD_UNITS
+
+    assert list(FIELD_UNITS) == list(FluidRollParams.field_names())
+    doc = FluidRollParams.__doc__
+    for name, unit in FIELD_UNITS.items():
+        line = next(line for line in doc.splitlines() if line.strip().startswith(f"``{name}``"))
+        assert f" {unit} " in line, (name, unit, line)

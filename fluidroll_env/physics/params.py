@@ -22,7 +22,7 @@ from ..util.atomic import write_json, write_text
 
 __all__ = [
     "FluidRollParams", "randomization_ranges", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES", "PARAMS_FILE_SCHEMA",
-    "field_limits",
+    "PARAMS_FILE_SUFFIXES", "field_limits", "FIELD_UNITS",
 ]
 
 PARAMS_FILE_SCHEMA = "fluidroll-params/1"
@@ -427,5 +427,15 @@ _POSITIVE = frozenset(
 _NON_NEGATIVE = frozenset(
     {"body_inertia", "bend_loss_coefficient", "drag_coefficient", "rod_friction", "expansion_loss_coefficient"}
 )
+FIELD_UNITS = {
+    "body_mass": "kg", "core_mass": "kg", "body_radius": "m", "pipe_radius": "m", "body_inertia": "kg·m²",
+    "gravity": "m/s²", "core_diameter": "m", "pipe_length": "m", "bend_loss_coefficient": "–",
+    "drag_coefficient": "–", "fluid_density": "kg/m³", "fluid_viscosity": "kg/(m·s)", "rod_mass": "kg",
+    "rod_friction": "–", "screw_efficiency": "–", "screw_lead": "m", "stroke_length": "m", "rod_diameter": "m",
+    "piston_diameter": "m", "injection_line_diameter": "m", "injection_line_length": "m",
+    "expansion_loss_coefficient": "–", "injection_port_angle": "rad", "injection_line_height": "m",
+    "pipe_port_height": "m", "reynolds_min": "–", "pipe_reynolds_speed": "–", "head_loss": "–",
+}
+"""The unit of every field (as in the class docstring's table)."""
 MODEL_SWITCHES = {"pipe_reynolds_speed": PIPE_REYNOLDS_SPEEDS, "head_loss": HEAD_LOSS_FORMS}
 """The fields that choose a model variant (not numbers), with their values."""

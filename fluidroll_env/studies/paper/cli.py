@@ -79,8 +79,9 @@ def _number_or_string(text: str):
     return int(value) if value.is_integer() and text.strip().lstrip("+-").isdigit() else value
 
 
-def parse_params(items: Sequence[str] | None) -> FluidRollParams:
-    """`FluidRollParams` from ``NAME=VALUE`` strings; numbers are parsed, anything else stays a string.
+def parse_params(items: Sequence[str] | None, base: FluidRollParams | None = None) -> FluidRollParams:
+    """``base`` (default: Table I) with the ``NAME=VALUE`` strings applied; numbers are parsed, anything else
+    stays a string.
 
     Raises ``ValueError`` for a malformed item, an unknown name (listing the valid fields) or an
     invalid value.
@@ -96,7 +97,7 @@ def parse_params(items: Sequence[str] | None) -> FluidRollParams:
     if unknown:
         raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; valid fields: "
                          f"{', '.join(FluidRollParams.field_names())}")
-    return dataclasses.replace(FluidRollParams(), **changes)
+    return dataclasses.replace(base if base is not None else FluidRollParams(), **changes)
 
 
 def _parser() -> argparse.ArgumentParser:

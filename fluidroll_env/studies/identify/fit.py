@@ -1,0 +1,334 @@
+"""System identification: fit `FluidRollParams` fields (and unknown initial states) to measured runs.
+
+`identify` minimises the weighted sum of squares ½ Σ ((simulated − measured) / σ)² over every
+measured sample of every run with ``scipy.optimize.least_squares`` (trust-region reflective,
+bounds from `fluidroll_env.physics.params.field_limits`). The simulator is the package's
+batched integrator, so a fit sees exactly the robot that the environments step; the problem
+(time grid, scaled unknowns, residuals, the Jacobian as one batch of perturbed robots) is
+`fluidroll_env.studies.identify.problem.FitProblem`.
+
+Standard errors come from the Jacobian at the solution, Cov = (JᵀJ)⁻¹ with J the Jacobian of
+the weighted residuals: honest when the noise levels σ are right and the model fits. A
+channel whose σ is not given gets it estimated from the fit's residuals (and the fit is
+repeated with it until it settles). Directions of the columns-normalised Jacobian with a
+relative singular value below `SINGULAR_TOLERANCE` are combinations of parameters that the
+data cannot tell apart: the parameters in them are reported as unidentifiable, their
+standard errors as unreliable (None), and a warning names them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...physics.params import MODEL_SWITCHES, FluidRollParams
+from ...physics.settings import IntegratorSettings
+from ...util.progress import progress_bar
+from .measurements import CHANNELS, Run, load_runs
+from .problem import FITTABLE_INITIAL, FitProblem, IdentificationError, Observation
+
+__all__ = ["identify", "IdentificationResult", "SINGULAR_TOLERANCE", "CORRELATION_WARNING"]
+
+SINGULAR_TOLERANCE = 1e-4
+"""A direction whose singular value, relative to the largest, of the column-normalised weighted Jacobian is
+below this cannot be told apart by the data."""
+
+CORRELATION_WARNING = 0.99
+"""Identifiable parameters correlated beyond this (in absolute value) get a warning."""
+
+
+@dataclass
+class IdentificationResult:
+    """What `identify` found. Arrays are indexed like ``names``, the fitted unknowns.
+
+    Attributes:
+        names: the fitted unknowns: `FluidRollParams` fields, then ``initial_<key>[<run>]`` entries.
+        start, estimate: their starting and fitted values (the field's unit).
+        standard_error: 1-σ standard errors (None where unreliable: unidentifiable unknowns).
+        correlation: correlation matrix of the estimates (None entries where unreliable).
+        reliable: whether each standard error can be trusted (identifiable, not at a bound).
+        at_bound: whether the estimate lies on a bound of its validity interval.
+        unidentifiable: groups of unknowns that the data cannot tell apart.
+        singular_values: singular values of the column-normalised weighted Jacobian, relative to the largest.
+        params, start_params: the fitted and the starting `FluidRollParams`.
+        initial_states: per run, the (7,) initial state used at the solution.
+        runs: the measured runs; observations: their channels as fitted (with the noise levels).
+        start_traces, fitted_traces: per observation, the simulated channel at its samples.
+        cost_start, cost: ½ Σ r² at the start and at the solution (weighted residuals r).
+        chi2: per channel, Σ r² over its samples at the solution, with the number of samples.
+        nfev, njev: residual and Jacobian evaluations; seconds: the fit's wall-clock time.
+        message, success: least_squares' verdict; warnings: what the caller should know.
+    """
+
+    names: list[str]
+    start: np.ndarray
+    estimate: np.ndarray
+    standard_error: list
+    correlation: list
+    reliable: np.ndarray
+    at_bound: np.ndarray
+    unidentifiable: list[list[str]]
+    singular_values: np.ndarray
+    params: FluidRollParams
+    start_params: FluidRollParams
+    initial_states: list[np.ndarray]
+    runs: list[Run]
+    observations: list[Observation]
+    start_traces: list[np.ndarray]
+    fitted_traces: list[np.ndarray]
+    cost_start: float
+    cost: float
+    chi2: dict
+    nfev: int
+    njev: int
+    seconds: float
+    message: str
+    success: bool
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def fitted_params(self) -> list[str]:
+        """The `FluidRollParams` fields that were fitted."""
+        return [n for n in self.names if not n.startswith("initial_")]
+
+    @property
+    def samples(self) -> int:
+        """Number of measured samples fitted (all channels, all runs)."""
+        return int(sum(o.samples.size for o in self.observations))
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom of the residuals: samples less fitted unknowns."""
+        return self.samples - len(self.names)
+
+
+def _check_request(params: FluidRollParams, fit: Sequence[str], fit_initial: Sequence[str],
+                   sigma: Mapping[str, float]) -> None:
+    numeric = [n for n in FluidRollParams.field_names() if n not in MODEL_SWITCHES]
+    if isinstance(fit, str):
+        raise IdentificationError(f"fit must be a list of parameter names, got the string {fit!r}")
+    for name in fit:
+        if name not in numeric:
+            raise IdentificationError(f"cannot fit {name!r}: not a numeric FluidRollParams field; fields: "
+                                      f"{', '.join(numeric)}")
+    duplicates = sorted({n for n in fit if list(fit).count(n) > 1})
+    if duplicates:
+        raise IdentificationError(f"parameters named twice in fit: {duplicates}")
+    for key in fit_initial:
+        if key not in FITTABLE_INITIAL:
+            raise IdentificationError(f"cannot fit initial {key!r}; initial state entries that can be fitted: "
+                                      f"{', '.join(FITTABLE_INITIAL)}")
+    if not fit and not fit_initial:
+        raise IdentificationError("nothing to fit: name at least one parameter (or initial state entry)")
+    for c, s in sigma.items():
+        if c not in CHANNELS:
+            raise IdentificationError(f"sigma for unknown channel {c!r}; channels: {', '.join(CHANNELS)}")
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not (math.isfinite(s) and s > 0):
+            raise IdentificationError(f"sigma of {c} must be a finite number > 0, got {s!r}")
+
+
+def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Sequence[str] = (),
+             sigma: Mapping[str, float] | None = None, integrator=None, max_step: float | None = None,
+             max_nfev: int = 200, sigma_rounds: int = 4, progress: bool = False) -> IdentificationResult:
+    """Fit the `FluidRollParams` fields ``fit`` (and initial states) to measured runs by weighted least squares.
+
+    Args:
+        runs: measurement file paths (see `fluidroll_env.studies.identify.measurements`) and/or `Run` values.
+        fit: the fields to estimate, e.g. ``["drag_coefficient", "screw_efficiency"]``; the others stay
+            at ``params``' values.
+        params: the starting and fixed parameters: a `FluidRollParams`, a mapping of field overrides or
+            a parameter file's path (default: Table I).
+        fit_initial: initial state entries (`FITTABLE_INITIAL`) to estimate for every run; the others
+            are the run's ``initial_*`` values or the rest state.
+        sigma: noise standard deviation by channel (its unit) for channels whose files give none;
+            channels with neither get it estimated from the residuals.
+        integrator: `IntegratorSettings` (or a method name, or a dict of its fields) of the simulation.
+        max_step: longest time step (s) accepted between two samples (default: 3 × the median step).
+        max_nfev: most residual evaluations of one least-squares solve.
+        sigma_rounds: most solves while estimated noise levels are still changing (by more than 5 %).
+        progress: show a progress bar of the evaluations (with the cost) on stderr.
+
+    Returns:
+        An `IdentificationResult`: estimates, standard errors, correlations, identifiability.
+
+    Raises:
+        ValueError: a bad request or measurement file (one line naming it), or a simulation
+            that fails at the starting point.
+    """
+    from scipy.optimize import least_squares
+
+    t0 = time.perf_counter()
+    base = FluidRollParams.coerce(params)
+    sigma = dict(sigma or {})
+    fit, fit_initial = list(fit), list(fit_initial)
+    _check_request(base, fit, fit_initial, sigma)
+    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
+        raise IdentificationError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    run_list = load_runs(runs, max_step)
+    problem = FitProblem(run_list, base, fit, fit_initial, sigma, IntegratorSettings.coerce(integrator or "auto"))
+    if problem.size <= len(problem.names):
+        raise IdentificationError(f"{problem.size} measured samples cannot determine {len(problem.names)} unknowns")
+    u0 = problem.start / problem.scale
+    failed = problem.failed_runs(u0)
+    if failed:
+        raise IdentificationError(f"the simulation fails at the starting parameters on run(s) {failed}")
+    start_record_traces = problem.channel_traces(u0)
+    estimated = [o for o in problem.observations if o.sigma_source == "estimated"]
+    nfev = njev = 0
+    u = u0
+    warnings_out: list[str] = []
+    bar = progress_bar(max_nfev * max(1, sigma_rounds if estimated else 1), "identify", progress, unit="eval")
+
+    def fun(x):
+        nonlocal nfev
+        r = problem.residuals(x)
+        nfev += 1
+        bar.update(1)
+        bar.set_postfix_str(f"cost {0.5 * float(r @ r):.6g}")
+        return r
+
+    def jac(x):
+        nonlocal njev
+        njev += 1
+        return problem.jacobian(x)
+
+    try:
+        for _ in range(max(1, sigma_rounds if estimated else 1)):
+            solution = least_squares(fun, u, jac=jac, bounds=(problem.lower, problem.upper), method="trf",
+                                     x_scale=1.0, max_nfev=max_nfev)
+            u = solution.x
+            if not estimated or not _update_sigma(problem, u, estimated):
+                break
+        else:
+            warnings_out.append("the estimated noise levels were still changing after the last round of fits")
+    finally:
+        bar.close()
+    r = problem.residuals(u)
+    start_residuals = problem.residuals(u0)  # with the final noise levels, comparable with r
+    jac_final = problem.jacobian(u)
+    result = _result(problem, u, u0, r, start_residuals, jac_final, start_record_traces, solution, nfev, njev)
+    result.warnings[:0] = warnings_out
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _update_sigma(problem: FitProblem, u: np.ndarray, estimated: list[Observation]) -> bool:
+    """Set the estimated noise levels (one per channel) from the residuals at ``u``; True if one moved by > 5 %."""
+    traces = problem.channel_traces(u)
+    by_channel: dict[str, list[tuple[Observation, np.ndarray]]] = {}
+    for o, t in zip(problem.observations, traces):
+        if o.sigma_source == "estimated":
+            by_channel.setdefault(o.channel, []).append((o, t - o.values))
+    share = len(problem.names) / problem.size  # unknowns charged to each sample
+    moved = False
+    for pairs in by_channel.values():
+        count = sum(o.samples.size for o, _ in pairs)
+        sum_sq = sum(float(d @ d) for _, d in pairs)
+        new = math.sqrt(sum_sq / max(count * (1.0 - share), 1.0))
+        new = max(new, 1e-12 * max(float(np.max(np.abs(o.values))) for o, _ in pairs) + 1e-300)
+        old = float(pairs[0][0].sigma[0])
+        moved |= abs(new - old) > 0.05 * old
+        for o, _ in pairs:
+            o.sigma = np.full(o.samples.size, new)
+    return moved
+
+
+def _result(problem, u, u0, r, r0, jac, start_traces, solution, nfev, njev) -> IdentificationResult:
+    names = problem.names
+    n = len(names)
+    scale = problem.scale
+    params, states = problem.point(u)
+    warnings_out: list[str] = []
+    # Identifiability: SVD of the weighted Jacobian with unit-norm columns.
+    norms = np.linalg.norm(jac, axis=0)
+    dead = norms <= 1e-12 * max(float(norms.max()), 1e-300)
+    safe = np.where(dead, 1.0, norms)
+    _, s, vt = np.linalg.svd(jac / safe, full_matrices=False)
+    relative = s / s[0] if s.size and s[0] > 0 else np.zeros_like(s)
+    flat = [k for k in range(s.size) if relative[k] < SINGULAR_TOLERANCE]
+    unreliable = dead.copy()
+    groups: list[list[str]] = []
+    for k in flat:
+        members = [j for j in range(n) if abs(vt[k, j]) > 0.1 and not dead[j]]
+        for j in members:
+            unreliable[j] = True
+        if members:
+            groups.append([names[j] for j in members])
+    for j in np.flatnonzero(dead):
+        groups.append([names[j]])
+    groups = _merge_groups(groups)
+    # Covariance of the normalised coordinates from the identifiable directions (a pseudo-inverse).
+    keep = relative >= SINGULAR_TOLERANCE
+    cov_n = (vt[keep].T / s[keep] ** 2) @ vt[keep]
+    cov_u = cov_n / np.outer(safe, safe)
+    cov = cov_u * np.outer(scale, scale)
+    variance = np.diag(cov).copy()
+    at_bound = (np.isclose(u, problem.lower, rtol=0, atol=1e-7 * np.maximum(1, np.abs(u)))
+                | np.isclose(u, problem.upper, rtol=0, atol=1e-7 * np.maximum(1, np.abs(u))))
+    reliable = ~unreliable & ~at_bound & (variance > 0)
+    se = [float(math.sqrt(v)) if ok else None for v, ok in zip(variance, reliable)]
+    corr: list[list] = []
+    for a in range(n):
+        row = []
+        for b in range(n):
+            ok = reliable[a] and reliable[b]
+            row.append(float(cov[a, b] / math.sqrt(variance[a] * variance[b])) if ok else None)
+        corr.append(row)
+    estimate = u * scale
+    for group in groups:
+        if len(group) == 1:
+            warnings_out.append(f"{group[0]} does not change the measured channels: the data cannot determine it; "
+                                "its standard error is unreliable")
+        else:
+            warnings_out.append(f"the data cannot tell apart {', '.join(group)}: they change the measured "
+                                "channels only in a combination; fix all but one of them (their estimates are one "
+                                "point of a valley and their standard errors are unreliable)")
+    for j in np.flatnonzero(at_bound):
+        warnings_out.append(f"{names[j]} = {estimate[j]:.6g} lies on its validity limit; its standard error is "
+                            "unreliable")
+    for a in range(n):
+        for b in range(a + 1, n):
+            if corr[a][b] is not None and abs(corr[a][b]) > CORRELATION_WARNING:
+                warnings_out.append(f"{names[a]} and {names[b]} are strongly correlated (ρ = {corr[a][b]:+.4f}): "
+                                    "the data determine mainly a combination of them")
+    chi2 = {}
+    offset = 0
+    for o in problem.observations:
+        part = r[offset:offset + o.samples.size]
+        offset += o.samples.size
+        entry = chi2.setdefault(o.channel, {"chi2": 0.0, "samples": 0, "sigma_source": o.sigma_source})
+        entry["chi2"] += float(part @ part)
+        entry["samples"] += int(o.samples.size)
+    for c, entry in chi2.items():
+        ratio = entry["chi2"] / max(entry["samples"], 1)
+        entry["reduced"] = ratio
+        if entry["sigma_source"] != "estimated" and entry["samples"] > 20 and not 0.5 < ratio < 2.0:
+            warnings_out.append(f"the residuals of {c} are {math.sqrt(ratio):.3g} times its given noise level: "
+                                + ("the model misses these data or the noise level is too small; the standard "
+                                   "errors are too small" if ratio > 1 else "the noise level given is too large; "
+                                   "the standard errors are too large"))
+    if not solution.success:
+        warnings_out.append(f"the least-squares solver stopped without converging: {solution.message}")
+    return IdentificationResult(
+        names=names, start=problem.start.copy(), estimate=estimate, standard_error=se, correlation=corr,
+        reliable=reliable, at_bound=at_bound, unidentifiable=groups, singular_values=relative, params=params,
+        start_params=problem.base, initial_states=states, runs=problem.runs, observations=problem.observations,
+        start_traces=start_traces, fitted_traces=problem.channel_traces(u), cost_start=0.5 * float(r0 @ r0),
+        cost=0.5 * float(r @ r), chi2=chi2, nfev=nfev, njev=njev, seconds=0.0, message=str(solution.message),
+        success=bool(solution.success), warnings=warnings_out,
+    )
+
+
+def _merge_groups(groups: list[list[str]]) -> list[list[str]]:
+    """Groups that share a member, merged (order of first appearance kept)."""
+    merged: list[list[str]] = []
+    for g in groups:
+        overlapping = [m for m in merged if set(m) & set(g)]
+        combined = [*(x for m in overlapping for x in m), *g]
+        merged = [m for m in merged if m not in overlapping]
+        merged.append(list(dict.fromkeys(combined)))
+    return merged
