@@ -50,6 +50,7 @@ class IdentificationResult:
         start, estimate: their starting and fitted values (the field's unit).
         standard_error: 1-σ standard errors (None where unreliable: unidentifiable unknowns).
         correlation: correlation matrix of the estimates (None entries where unreliable).
+        covariance: (n, n) covariance matrix of the estimates (NaN in the rows and columns of unreliable ones).
         reliable: whether each standard error can be trusted (identifiable, not at a bound).
         at_bound: whether the estimate lies on a bound of its validity interval.
         unidentifiable: groups of unknowns that the data cannot tell apart.
@@ -69,6 +70,7 @@ class IdentificationResult:
     estimate: np.ndarray
     standard_error: list
     correlation: list
+    covariance: np.ndarray
     reliable: np.ndarray
     at_bound: np.ndarray
     unidentifiable: list[list[str]]
@@ -315,6 +317,7 @@ def _result(problem, u, u0, r, r0, jac, start_traces, solution, nfev, njev) -> I
         warnings_out.append(f"the least-squares solver stopped without converging: {solution.message}")
     return IdentificationResult(
         names=names, start=problem.start.copy(), estimate=estimate, standard_error=se, correlation=corr,
+        covariance=np.where(np.outer(reliable, reliable), cov, np.nan),
         reliable=reliable, at_bound=at_bound, unidentifiable=groups, singular_values=relative, params=params,
         start_params=problem.base, initial_states=states, runs=problem.runs, observations=problem.observations,
         start_traces=start_traces, fitted_traces=problem.channel_traces(u), cost_start=0.5 * float(r0 @ r0),

@@ -325,7 +325,8 @@ def _parse_run(label, rows, columns, path, stem, max_step) -> Run:
         if not time[k] > time[k - 1]:
             raise MeasurementError(f"{path}, line {lines[k]}, column 'time': {time[k]!r} does not increase (the "
                                    f"row before has {time[k - 1]!r}); time stamps must strictly increase")
-    measured = {c: values[c] for c in CHANNELS if c in values}
+    # a channel of the header that this run leaves empty on every row is not measured in it
+    measured = {c: values[c] for c in CHANNELS if c in values and np.isfinite(values[c]).any()}
     for c, v in measured.items():
         s = values.get(f"sigma_{c}")
         if s is None:
