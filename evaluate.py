@@ -3,6 +3,7 @@
     python evaluate.py --env FluidRoll-v0 --controllers const:0.27 const:best paper-exp pd optimal \\
         agents/pretrained/ppo-FluidRoll-v0.zip logs/sac/FluidRoll-v0_1 --episodes 20 --seed 0 --out results/
     python evaluate.py --controllers pd const:0.2 --env-kwargs max_torque:0.3e-3
+    python evaluate.py --controllers pd const:best --params-file fit/params.json   # a robot fitted by identify
 
 Episode j starts from env.reset(seed=seed + j). Prints a Markdown table (mean ± std return,
 distance, ratios to const:best and optimal, passes over the top, mean |T_m|) and writes
@@ -35,6 +36,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--env-kwargs", nargs="*", default=[], metavar="K:V",
         help="env keyword arguments, values as Python literals, e.g. max_torque:0.3e-3",
     )
+    p.add_argument("--params-file", default=None, metavar="PATH",
+                   help="the robot's parameters, a JSON or YAML file (e.g. fitted by python -m fluidroll_env.identify)")
     p.add_argument("--out", default="results", help="folder for results.json, the CSV files and the figures")
     p.add_argument("--plot-episode", type=int, default=0, help="index of the episode whose trajectories are plotted")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
@@ -45,17 +48,19 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     from fluidroll_env.studies.evaluation import evaluate, markdown_table, parse_env_kwargs
+    from fluidroll_env.train.hyperparams import with_params_file
     from fluidroll_env.util.atomic import check_output_folder
 
     args = parse_args(argv)
     try:
+        env_kwargs = with_params_file(parse_env_kwargs(args.env_kwargs), args.params_file)
         check_output_folder(args.out)  # before the episodes, not after them
         results = evaluate(
             args.env,
             args.controllers,
             episodes=args.episodes,
             seed=args.seed,
-            env_kwargs=parse_env_kwargs(args.env_kwargs),
+            env_kwargs=env_kwargs,
             out=args.out,
             progress=not args.no_progress,
             plots=not args.no_plots,

@@ -3,6 +3,7 @@
     python train.py                                  # PPO on FluidRoll-v0, the defaults
     python train.py --algo sac -n 200000 --seed 1
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
+    python train.py --params-file fit/params.json           # train on a robot fitted by fluidroll_env.identify
     python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (README, "Hyper-parameter sweeps")
 
 Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
@@ -38,6 +39,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--env-kwargs", nargs="*", default=[], metavar="K:V", help="env keyword arguments, e.g. max_torque:3e-4"
     )
+    p.add_argument("--params-file", default=d.params_file, metavar="PATH",
+                   help="the robot's parameters, a JSON or YAML file (e.g. fitted by python -m fluidroll_env.identify)")
     p.add_argument(
         "--hyperparams", nargs="*", default=[], metavar="K:V", help="override hyper-parameters, e.g. learning_rate:1e-3"
     )
@@ -110,6 +113,7 @@ def _main(argv=None) -> int:
             seed=args.seed,
             n_envs=args.n_envs,
             env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+            params_file=args.params_file,
             hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
             log_folder=args.log_folder,
             eval_freq=args.eval_freq,

@@ -79,13 +79,14 @@ def main(argv=None) -> int:
     z = (est - truth) / se
     n = len(est)
     print()
-    print(f"{n} fits of {args.repetitions} with standard errors ({failures} without); noise levels "
-          f"{'estimated by the fit' if args.estimate_sigma else 'given'}; {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs")
+    levels = "estimated by the fit" if args.estimate_sigma else "given"
+    print(f"{n} fits of {args.repetitions} with standard errors ({failures} without); noise levels {levels}; "
+          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
     print(f"{'parameter':<24} {'truth':>8} {'within 1 SE':>12} {'within 2 SE':>12} {'mean z':>8} {'std z':>7} "
           f"{'mean SE':>10} {'std est.':>10}")
     for j, name in enumerate(FITTED):
-        print(f"{name:<24} {truth[j]:>8.4g} {np.mean(np.abs(z[:, j]) <= 1):>12.0%} {np.mean(np.abs(z[:, j]) <= 2):>12.0%} "
+        within = [np.mean(np.abs(z[:, j]) <= k) for k in (1, 2)]
+        print(f"{name:<24} {truth[j]:>8.4g} {within[0]:>12.0%} {within[1]:>12.0%} "
               f"{z[:, j].mean():>+8.2f} {z[:, j].std(ddof=1):>7.2f} {se[:, j].mean():>10.3g} "
               f"{est[:, j].std(ddof=1):>10.3g}")
     inside = np.abs(z) <= 2

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["HyperparamError", "load_hyperparams", "prepare_hyperparams", "parse_key_values"]
+__all__ = ["HyperparamError", "load_hyperparams", "prepare_hyperparams", "parse_key_values", "with_params_file"]
 
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std")
 UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
@@ -185,3 +185,20 @@ def parse_key_values(pairs: list[str] | None, what: str = "--env-kwargs") -> dic
                 raise HyperparamError(f"{what}: value {text!r} of {key!r} is not a Python literal") from None
         out[key] = value
     return out
+
+
+def with_params_file(env_kwargs: dict, params_file: str | None) -> dict:
+    """``env_kwargs`` with ``params`` set to every field of the parameter file ``params_file`` (if given).
+
+    The file's values are copied in (not its path), so that a run folder or a results file
+    rebuilds the same robot even if the file later changes or moves. Raises ``ValueError``
+    naming the file if it cannot be read, or if ``env_kwargs`` already sets ``params``.
+    """
+    if not params_file:
+        return dict(env_kwargs)
+    from ..physics.params import FluidRollParams
+
+    if "params" in env_kwargs:
+        raise ValueError(f"--params-file {params_file} and --env-kwargs params both set the robot's parameters; "
+                         "give one of them")
+    return {**env_kwargs, "params": FluidRollParams.from_file(params_file).to_dict()}

@@ -473,12 +473,12 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
 
 def config_from_args(args) -> SweepConfig:
     """A `SweepConfig` from ``train.py``'s parsed arguments."""
-    from .hyperparams import parse_key_values
+    from .hyperparams import parse_key_values, with_params_file
 
     names = {f.name for f in dataclasses.fields(SweepConfig)}
     values = {k: v for k, v in vars(args).items() if k in names and k not in ("env_kwargs", "hyperparams")}
-    return SweepConfig(**values, env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
-                       hyperparams=parse_key_values(args.hyperparams, "--hyperparams"))
+    env_kwargs = with_params_file(parse_key_values(args.env_kwargs, "--env-kwargs"), getattr(args, "params_file", ""))
+    return SweepConfig(**values, env_kwargs=env_kwargs, hyperparams=parse_key_values(args.hyperparams, "--hyperparams"))
 
 
 def main(args, hyperparams_dir: str) -> int:

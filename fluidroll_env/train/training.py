@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import yaml
 
 from ..util.atomic import atomic_save, write_json, write_text
-from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
+from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams, with_params_file
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
@@ -85,6 +85,8 @@ class TrainConfig:
     """Parallel training envs (-1: the file's n_envs)."""
     env_kwargs: dict = field(default_factory=dict)
     """Keyword arguments of the env (override the file's env_kwargs)."""
+    params_file: str = ""
+    """A parameter file (JSON or YAML) of the robot to train on; its values become env_kwargs' params."""
     hyperparams: dict = field(default_factory=dict)
     """Hyper-parameters overriding the file's."""
     log_folder: str = "logs"
@@ -278,7 +280,7 @@ def save_run_state(model, run_dir: str, params_dir: str, env_id: str, algo: str)
 _CONTINUE_FLAGS = (
     ("seed", "--seed"), ("n_envs", "--n-envs"), ("log_folder", "-f"), ("eval_freq", "--eval-freq"),
     ("eval_episodes", "--eval-episodes"), ("save_freq", "--save-freq"), ("device", "--device"),
-    ("tensorboard_log", "-tb"), ("conf_file", "-conf"), ("verbose", "-v"),
+    ("tensorboard_log", "-tb"), ("conf_file", "-conf"), ("verbose", "-v"), ("params_file", "--params-file"),
 )
 
 
@@ -355,7 +357,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     prepared = prepare_hyperparams(entry, config.algo, source=f"{conf_file} [{config.env}]")
     n_envs = config.n_envs if config.n_envs > 0 else prepared["n_envs"]
     n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
-    env_kwargs = {**prepared["env_kwargs"], **config.env_kwargs}
+    env_kwargs = with_params_file({**prepared["env_kwargs"], **config.env_kwargs}, config.params_file)
     continuing = bool(config.trained_agent)
     if continuing:
         path = resolve_trained_agent(config.trained_agent, config.env)

@@ -104,12 +104,17 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fluidroll-paper",
         description="Reproduce Section V of the paper (Figs. 4-7, the critical torque and the paper's claims) "
-                    "with FluidRoll-v0, or rerun the study for another design with --params.",
+                    "with FluidRoll-v0, or rerun the study for another design or a fitted robot with --params "
+                    "or --params-file.",
     )
     p.add_argument("--out", default="paper-figures", metavar="DIR",
                    help="folder for the figures, results.json and claims.md (default: paper-figures)")
+    p.add_argument("--params-file", default=None, metavar="PATH",
+                   help="the robot's parameters, a JSON or YAML parameter file (e.g. fitted by python -m "
+                        "fluidroll_env.identify; default: Table I)")
     p.add_argument("--params", nargs="+", default=[], metavar="NAME=VALUE",
-                   help="FluidRollParams overrides, e.g. core_mass=0.3 pipe_reynolds_speed=pump")
+                   help="FluidRollParams overrides (on top of --params-file), e.g. core_mass=0.3 "
+                        "pipe_reynolds_speed=pump")
     p.add_argument("--dt", type=float, default=EnvSettings.dt,
                    help=f"control step in s (default {EnvSettings.dt:g}); must divide --duration")
     p.add_argument("--duration", type=float, default=PAPER_DURATION, help="run length in s (default 4)")
@@ -133,7 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        params = parse_params(args.params)
+        base = FluidRollParams.from_file(args.params_file) if args.params_file else None
+        params = parse_params(args.params, base)
     except ValueError as exc:
         parser.error(str(exc))
     if not (math.isfinite(args.dt) and args.dt > 0 and math.isfinite(args.duration) and args.duration > 0):
