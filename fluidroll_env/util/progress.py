@@ -14,6 +14,9 @@ class _NoBar:
     def set_postfix_str(self, text: str, refresh: bool = True) -> None:
         pass
 
+    def set_description(self, text: str, refresh: bool = True) -> None:
+        pass
+
     def close(self) -> None:
         pass
 

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from ...physics.params import PARAMS_FILE_SUFFIXES, FluidRollParams
 from ...physics.settings import INTEGRATOR_METHODS
 from ...util.atomic import check_output_folder
-from .fit import identify
+from .fit import DEFAULT_HORIZONS, identify
 from .measurements import CHANNELS
 from .problem import DEFAULT_SIGMA, FITTABLE_INITIAL
 from .report import summary_table, write_outputs
@@ -81,6 +81,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-step", type=float, default=None, metavar="S",
                    help="longest time step accepted between two samples in s (default: 3 times the run's "
                         "median step); a longer one is a gap and is refused")
+    p.add_argument("--horizons", nargs="*", type=float, default=list(DEFAULT_HORIZONS), metavar="FRACTION",
+                   help="fit the runs' openings first, these fractions of the longest run, each fit starting the "
+                        "next (default: " + " ".join(f"{h:g}" for h in DEFAULT_HORIZONS) + "); give none to fit "
+                        "the whole runs at once")
     p.add_argument("--max-nfev", type=int, default=200, metavar="N",
                    help="most residual evaluations per least-squares solve (default 200)")
     p.add_argument("--integrator", default="auto", choices=sorted(INTEGRATOR_METHODS),
@@ -110,7 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_params_out(args.params_out)
         start = time.perf_counter()
         result = identify(args.measurements, args.fit, params=params, fit_initial=args.fit_initial, sigma=sigma,
-                          integrator=args.integrator, max_step=args.max_step, max_nfev=args.max_nfev,
+                          integrator=args.integrator, max_step=args.max_step, horizons=args.horizons,
+                          max_nfev=args.max_nfev,
                           progress=not args.no_progress)
         seconds = time.perf_counter() - start
     except ValueError as exc:

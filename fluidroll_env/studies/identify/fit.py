@@ -31,11 +31,16 @@ from ...util.progress import progress_bar
 from .measurements import CHANNELS, Run, load_runs
 from .problem import FITTABLE_INITIAL, FitProblem, IdentificationError, Observation
 
-__all__ = ["identify", "IdentificationResult", "SINGULAR_TOLERANCE", "CORRELATION_WARNING"]
+__all__ = ["identify", "IdentificationResult", "SINGULAR_TOLERANCE", "CORRELATION_WARNING", "DEFAULT_HORIZONS"]
 
 SINGULAR_TOLERANCE = 1e-4
 """A direction whose singular value, relative to the largest, of the column-normalised weighted Jacobian is
 below this cannot be told apart by the data."""
+
+DEFAULT_HORIZONS = (0.125, 0.25, 0.5)
+"""The growing horizons of a fit, as fractions of the longest run: a trajectory's opening depends on the
+parameters almost linearly, so each short fit starts the next one in the basin of the true minimum
+(a whole 4 s run fitted at once from a poor start can settle in a false valley)."""
 
 CORRELATION_WARNING = 0.99
 """Identifiable parameters correlated beyond this (in absolute value) get a warning."""
@@ -62,6 +67,8 @@ class IdentificationResult:
         cost_start, cost: ½ Σ r² at the start and at the solution (weighted residuals r).
         chi2: per channel, Σ r² over its samples at the solution, with the number of samples.
         nfev, njev: residual and Jacobian evaluations; seconds: the fit's wall-clock time.
+        stages: the solves in order: ``{"horizon_s", "cost", "evaluations"}`` (growing horizons, then the
+            whole runs, once per round of noise-level estimates).
         message, success: least_squares' verdict; warnings: what the caller should know.
     """
 
@@ -91,6 +98,7 @@ class IdentificationResult:
     message: str
     success: bool
     warnings: list[str] = field(default_factory=list)
+    stages: list[dict] = field(default_factory=list)
 
     @property
     def fitted_params(self) -> list[str]:
@@ -111,8 +119,6 @@ class IdentificationResult:
 def _check_request(params: FluidRollParams, fit: Sequence[str], fit_initial: Sequence[str],
                    sigma: Mapping[str, float]) -> None:
     numeric = [n for n in FluidRollParams.field_names() if n not in MODEL_SWITCHES]
-    if isinstance(fit, str):
-        raise IdentificationError(f"fit must be a list of parameter names, got the string {fit!r}")
     for name in fit:
         if name not in numeric:
             raise IdentificationError(f"cannot fit {name!r}: not a numeric FluidRollParams field; fields: "
@@ -135,7 +141,8 @@ def _check_request(params: FluidRollParams, fit: Sequence[str], fit_initial: Seq
 
 def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Sequence[str] = (),
              sigma: Mapping[str, float] | None = None, integrator=None, max_step: float | None = None,
-             max_nfev: int = 200, sigma_rounds: int = 4, progress: bool = False) -> IdentificationResult:
+             horizons: Sequence[float] = DEFAULT_HORIZONS, max_nfev: int = 200, sigma_rounds: int = 4,
+             progress: bool = False) -> IdentificationResult:
     """Fit the `FluidRollParams` fields ``fit`` (and initial states) to measured runs by weighted least squares.
 
     Args:
@@ -150,6 +157,8 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
             channels with neither get it estimated from the residuals.
         integrator: `IntegratorSettings` (or a method name, or a dict of its fields) of the simulation.
         max_step: longest time step (s) accepted between two samples (default: 3 × the median step).
+        horizons: fit first the opening fractions of the runs (of the longest run's duration), each
+            solution starting the next, then the whole runs; ``()`` fits the whole runs at once.
         max_nfev: most residual evaluations of one least-squares solve.
         sigma_rounds: most solves while estimated noise levels are still changing (by more than 5 %).
         progress: show a progress bar of the evaluations (with the cost) on stderr.
@@ -161,48 +170,51 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
         ValueError: a bad request or measurement file (one line naming it), or a simulation
             that fails at the starting point.
     """
-    from scipy.optimize import least_squares
-
     t0 = time.perf_counter()
     base = FluidRollParams.coerce(params)
     sigma = dict(sigma or {})
+    for what, names in (("fit", fit), ("fit_initial", fit_initial)):
+        if isinstance(names, str):
+            raise IdentificationError(f"{what} must be a list of names, got the string {names!r}")
     fit, fit_initial = list(fit), list(fit_initial)
     _check_request(base, fit, fit_initial, sigma)
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
         raise IdentificationError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    horizons = _check_horizons(horizons)
     run_list = load_runs(runs, max_step)
-    problem = FitProblem(run_list, base, fit, fit_initial, sigma, IntegratorSettings.coerce(integrator or "auto"))
+    integrator = IntegratorSettings.coerce(integrator or "auto")
+    problem = FitProblem(run_list, base, fit, fit_initial, sigma, integrator)
     if problem.size <= len(problem.names):
         raise IdentificationError(f"{problem.size} measured samples cannot determine {len(problem.names)} unknowns")
     u0 = problem.start / problem.scale
     failed = problem.failed_runs(u0)
     if failed:
         raise IdentificationError(f"the simulation fails at the starting parameters on run(s) {failed}")
-    start_record_traces = problem.channel_traces(u0)
+    start_traces = problem.channel_traces(u0)
     estimated = [o for o in problem.observations if o.sigma_source == "estimated"]
-    nfev = njev = 0
+    counts = {"nfev": 0, "njev": 0}
+    stages: list[dict] = []
     u = u0
     warnings_out: list[str] = []
-    bar = progress_bar(max_nfev * max(1, sigma_rounds if estimated else 1), "identify", progress, unit="eval")
-
-    def fun(x):
-        nonlocal nfev
-        r = problem.residuals(x)
-        nfev += 1
-        bar.update(1)
-        bar.set_postfix_str(f"cost {0.5 * float(r @ r):.6g}")
-        return r
-
-    def jac(x):
-        nonlocal njev
-        njev += 1
-        return problem.jacobian(x)
-
+    longest = max(r.duration for r in run_list)
+    bar = progress_bar(None, "identify", progress, unit="eval")
     try:
-        for _ in range(max(1, sigma_rounds if estimated else 1)):
-            solution = least_squares(fun, u, jac=jac, bounds=(problem.lower, problem.upper), method="trf",
-                                     x_scale=1.0, max_nfev=max_nfev)
+        # Growing horizons: the first seconds of every run first, each solution starting the next.
+        for fraction in horizons:
+            stage = FitProblem([r.head(fraction * longest) for r in run_list], base, fit, fit_initial, sigma,
+                               integrator)
+            if stage.size <= len(stage.names):
+                continue
+            bar.set_description(f"identify, first {fraction * longest:.3g} s")
+            solution = _solve(stage, u, max_nfev, bar, counts)
             u = solution.x
+            stages.append({"horizon_s": fraction * longest, "cost": float(solution.cost),
+                           "evaluations": int(solution.nfev)})
+        bar.set_description("identify, whole runs")
+        for _ in range(max(1, sigma_rounds if estimated else 1)):
+            solution = _solve(problem, u, max_nfev, bar, counts)
+            u = solution.x
+            stages.append({"horizon_s": longest, "cost": float(solution.cost), "evaluations": int(solution.nfev)})
             if not estimated or not _update_sigma(problem, u, estimated):
                 break
         else:
@@ -211,11 +223,40 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
         bar.close()
     r = problem.residuals(u)
     start_residuals = problem.residuals(u0)  # with the final noise levels, comparable with r
-    jac_final = problem.jacobian(u)
-    result = _result(problem, u, u0, r, start_residuals, jac_final, start_record_traces, solution, nfev, njev)
+    result = _result(problem, u, r, start_residuals, problem.jacobian(u), start_traces, solution, counts)
     result.warnings[:0] = warnings_out
+    result.stages = stages
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def _solve(problem: FitProblem, u: np.ndarray, max_nfev: int, bar, counts: dict):
+    """One trust-region least-squares solve of ``problem`` from ``u``, counting evaluations on ``bar``."""
+    from scipy.optimize import least_squares
+
+    def fun(x):
+        r = problem.residuals(x)
+        counts["nfev"] += 1
+        bar.update(1)
+        bar.set_postfix_str(f"cost {0.5 * float(r @ r):.6g}")
+        return r
+
+    def jac(x):
+        counts["njev"] += 1
+        return problem.jacobian(x)
+
+    return least_squares(fun, np.clip(u, problem.lower, problem.upper), jac=jac,
+                         bounds=(problem.lower, problem.upper), method="trf", x_scale=1.0, max_nfev=max_nfev)
+
+
+def _check_horizons(horizons) -> tuple[float, ...]:
+    try:
+        values = tuple(float(h) for h in (horizons or ()))
+    except (TypeError, ValueError):
+        raise IdentificationError(f"horizons must be fractions in (0, 1), got {horizons!r}") from None
+    if not all(0 < h < 1 for h in values) or list(values) != sorted(values):
+        raise IdentificationError(f"horizons must be increasing fractions in (0, 1), got {list(values)}")
+    return values
 
 
 def _update_sigma(problem: FitProblem, u: np.ndarray, estimated: list[Observation]) -> bool:
@@ -239,7 +280,7 @@ def _update_sigma(problem: FitProblem, u: np.ndarray, estimated: list[Observatio
     return moved
 
 
-def _result(problem, u, u0, r, r0, jac, start_traces, solution, nfev, njev) -> IdentificationResult:
+def _result(problem, u, r, r0, jac, start_traces, solution, counts) -> IdentificationResult:
     names = problem.names
     n = len(names)
     scale = problem.scale
@@ -321,8 +362,8 @@ def _result(problem, u, u0, r, r0, jac, start_traces, solution, nfev, njev) -> I
         reliable=reliable, at_bound=at_bound, unidentifiable=groups, singular_values=relative, params=params,
         start_params=problem.base, initial_states=states, runs=problem.runs, observations=problem.observations,
         start_traces=start_traces, fitted_traces=problem.channel_traces(u), cost_start=0.5 * float(r0 @ r0),
-        cost=0.5 * float(r @ r), chi2=chi2, nfev=nfev, njev=njev, seconds=0.0, message=str(solution.message),
-        success=bool(solution.success), warnings=warnings_out,
+        cost=0.5 * float(r @ r), chi2=chi2, nfev=counts["nfev"], njev=counts["njev"], seconds=0.0,
+        message=str(solution.message), success=bool(solution.success), warnings=warnings_out,
     )
 
 

@@ -181,6 +181,20 @@ class Run:
         """Time from the first to the last time stamp (s)."""
         return float(self.time[-1] - self.time[0])
 
+    def head(self, seconds: float, min_samples: int = 10) -> Run:
+        """The run's opening: its samples within ``seconds`` of the start (at least ``min_samples`` of them).
+
+        Channels with no sample in the opening are left out; if none is left, the whole run is returned.
+        """
+        n = max(int(np.searchsorted(self.time - self.time[0], seconds * (1 + 1e-9), side="right")), min_samples)
+        if n >= self.time.size:
+            return self
+        measured = {c: v[:n] for c, v in self.measured.items() if np.isfinite(v[:n]).any()}
+        if not measured:
+            return self
+        return Run(self.name, self.time[:n], self.torque[:n], measured,
+                   {c: v[:n] for c, v in self.sigma.items() if c in measured}, dict(self.initial), self.source)
+
     @property
     def channels(self) -> tuple[str, ...]:
         """The channels measured on at least one row, in `CHANNELS` order."""

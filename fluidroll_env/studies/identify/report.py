@@ -97,7 +97,7 @@ def report_dict(result: IdentificationResult, params_file: str | None = None) ->
             "cost_start": result.cost_start, "cost": result.cost, "samples": result.samples,
             "unknowns": len(result.names), "dof": result.dof, "reduced_chi2": 2 * result.cost / max(result.dof, 1),
             "evaluations": result.nfev, "jacobians": result.njev, "seconds": result.seconds,
-            "success": result.success, "message": result.message,
+            "success": result.success, "message": result.message, "stages": result.stages,
         },
         "channels": channels,
         "runs": runs,
