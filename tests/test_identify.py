@@ -134,11 +134,13 @@ def test_product_of_two_parameters_is_reported_unidentifiable(clean):
 
 @pytest.mark.parametrize(
     "pair",
-    [("injection_line_height", "pipe_port_height"), ("drag_coefficient", "bend_loss_coefficient")],
-    ids=["port-heights", "drag-and-bend"],
+    [("injection_line_height", "pipe_port_height"), ("drag_coefficient", "bend_loss_coefficient"),
+     ("screw_efficiency", "screw_lead")],
+    ids=["port-heights", "drag-and-bend", "screw"],
 )
 def test_other_combinations_are_reported_unidentifiable(clean, pair):
-    """Z_il and Z_p enter only as Z_il − Z_p (1 − cos γ_il) (§4), C_D and K_b only as K_b/g + C_D ρ_f A_c (§5–6)."""
+    """Z_il and Z_p enter only as Z_il − Z_p (1 − cos γ_il) (§4), C_D and K_b only as K_b/g + C_D ρ_f A_c
+    (§5–6), η and ℓ only as η/ℓ (§3–4)."""
     result = identify(noisy_runs(clean, seed=10_001), pair, params=FluidRollParams(**TRUTH))
     assert result.unidentifiable == [list(pair)]
     assert result.standard_error == [None, None]
@@ -328,3 +330,34 @@ def test_fitted_file_drives_train_and_the_run_folders_benchmark(fitted_file, tmp
     const = next(c for c in bench["controllers"] if c["spec"] == "const:0.27")
     assert const["summary"]["distance_m"]["mean"] == pytest.approx(distance_at_constant_torque(fitted, 0), rel=1e-12)
     assert math.isfinite(next(c for c in bench["controllers"] if c["kind"] == "sb3")["summary"]["return"]["mean"])
+
+
+# -- the worked example and the coverage benchmark run ----------------------------------------------------
+
+
+def load_script(relative: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(relative.replace("/", "_")[:-3], os.path.join(ROOT, relative))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_worked_example_runs_and_recovers_its_prototype(tmp_path, capsys):
+    """examples/identify_synthetic.py writes the CSV files, fits, and prints estimates within 3 SE of the truth."""
+    example = load_script("examples/identify_synthetic.py")
+    assert example.main(["--out", str(tmp_path), "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert {p.name for p in tmp_path.iterdir()} == {"run_constant.csv", "run_ramp.csv", "run_square.csv", "fit"}
+    z = [float(line.split()[-1]) for line in out.splitlines() if line.split()[:1] and line.split()[0] in FITTED
+         and line.split()[-1][0] in "+-"]
+    assert len(z) == 4 and all(abs(v) <= 3 for v in z), out
+    assert FluidRollParams.from_file(tmp_path / "fit" / "params.json").drag_coefficient == pytest.approx(0.96, rel=1e-3)
+
+
+def test_coverage_benchmark_runs(capsys):
+    """benchmarks/identify_coverage.py prints the coverage figures and the fit times (two repetitions here)."""
+    assert load_script("benchmarks/identify_coverage.py").main(["--repetitions", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "within ±2 SE in" in out and "fit time: mean" in out

@@ -171,6 +171,10 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
             that fails at the starting point.
     """
     t0 = time.perf_counter()
+    try:
+        import scipy.optimize  # noqa: F401
+    except ImportError:
+        raise IdentificationError("system identification needs scipy: pip install 'fluidroll_env[identify]'") from None
     base = FluidRollParams.coerce(params)
     sigma = dict(sigma or {})
     for what, names in (("fit", fit), ("fit_initial", fit_initial)):

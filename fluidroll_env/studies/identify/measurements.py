@@ -79,10 +79,9 @@ INITIAL_STATE_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "rod_position"
 TORQUE_COLUMNS = {"torque": 1.0, "torque_mNm": 1e-3}
 """Columns of the motor torque and their factor to N·m."""
 
-UNSUPPORTED_COLUMNS = {
-    "voltage": "a voltage input needs a model of the DC motor, which this version does not have; "
-               "record the motor torque instead (column torque, N·m, or torque_mNm)",
-}
+_NO_MOTOR_MODEL = ("a voltage input needs a model of the DC motor, which this version does not have; record the "
+                   "motor torque instead (column torque, N·m, or torque_mNm)")
+UNSUPPORTED_COLUMNS = {"voltage": _NO_MOTOR_MODEL, "voltage_fraction": _NO_MOTOR_MODEL}
 """Columns a later version will read, with why this one refuses them."""
 
 GAP_FACTOR = 3.0
