@@ -4,7 +4,8 @@ Layers, each using only those above it in this list: `params` (Table I), `settin
 options and integrator settings), `kernel_parameters` (the vector the compiled kernels read),
 `dynamics` (the right-hand side), `integrate` (zero-order-hold stepping with exact stroke
 reversals), `observation` (the state observation) and `simulator` (N robots, with
-snapshots). Nothing here imports the rest of the package.
+snapshots). Nothing here imports the rest of the package but `fluidroll_env.util` (the atomic
+writes of parameter files).
 """
 
 from .params import STANDARD_RANDOMIZATION, FluidRollParams, randomization_ranges
