@@ -78,10 +78,14 @@ def report_dict(result: IdentificationResult, params_file: str | None = None) ->
             "initial_state": {"theta": state[0], "theta_dot": state[1], "gamma": state[2], "gamma_dot": state[3],
                               "rod_position": state[4], "rod_velocity": state[5], "stroke": state[6]},
         })
+    import importlib.metadata
+
     import scipy
 
-    import fluidroll_env
-
+    try:
+        version = importlib.metadata.version("fluidroll_env")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        version = None
     return jsonable({
         "schema": SCHEMA,
         "fitted": fitted,
@@ -106,7 +110,7 @@ def report_dict(result: IdentificationResult, params_file: str | None = None) ->
         "start_params": result.start_params.to_dict(),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-                     "fluidroll_env": getattr(fluidroll_env, "__version__", None)},
+                     "fluidroll_env": version},
     })
 
 
