@@ -3,7 +3,8 @@
     python train.py                                  # PPO on FluidRoll-v0, the defaults
     python train.py --algo sac -n 200000 --seed 1
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
-    python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (README, "Hyper-parameter sweeps")
+    python train.py --params-file fit/params.json           # train on a robot fitted by fluidroll_env.identify
+    python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (docs/sweeps.md)
 
 Defaults for every algorithm and env id come from agents/hyperparams/<algo>.yml
 (rl-baselines3-zoo's format); command-line values override them. Runs are
@@ -38,6 +39,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--env-kwargs", nargs="*", default=[], metavar="K:V", help="env keyword arguments, e.g. max_torque:3e-4"
     )
+    p.add_argument("--params-file", default=d.params_file, metavar="PATH",
+                   help="the robot's parameters, a JSON or YAML file (e.g. fitted by python -m fluidroll_env.identify)")
     p.add_argument(
         "--hyperparams", nargs="*", default=[], metavar="K:V", help="override hyper-parameters, e.g. learning_rate:1e-3"
     )
@@ -61,9 +64,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")
     s = p.add_argument_group(
         "hyper-parameter sweep",
-        "--optimize searches agents/hyperparams' keys with Optuna (fluidroll_env/search_spaces.py); -n, --n-envs, "
-        "--seed, --env-kwargs, --eval-episodes and -f apply to every trial, --hyperparams values are fixed. "
-        "See the README, section \"Hyper-parameter sweeps\".",
+        "--optimize searches agents/hyperparams' keys with Optuna (fluidroll_env/train/search_spaces.py); -n, "
+        "--n-envs, --seed, --env-kwargs, --eval-episodes and -f apply to every trial, --hyperparams values are fixed. "
+        "See docs/sweeps.md.",
     )
     s.add_argument("-optimize", "--optimize", "--optimize-hyperparameters", dest="optimize", action="store_true",
                    help="run a hyper-parameter sweep instead of one training run")
@@ -110,6 +113,7 @@ def _main(argv=None) -> int:
             seed=args.seed,
             n_envs=args.n_envs,
             env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+            params_file=args.params_file,
             hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
             log_folder=args.log_folder,
             eval_freq=args.eval_freq,

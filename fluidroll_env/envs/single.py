@@ -97,15 +97,16 @@ class FluidRollEnv(gym.Env):
     ## Arguments
 
     * `params`: a `FluidRollParams` (or a dict of its fields), the physics (default: Table I).
-    * `task`: `"distance"` (this page, the default), `"speed"` or `"goal"`, or a
-      `fluidroll_env.envs.tasks.Task`; the registered ids `FluidRollSpeed-v0` and
-      `FluidRollGoal-v0` pick the other two (see `fluidroll_env.envs.tasks` for their
-      observation extras, reward terms and termination).
+    * `task`: `"distance"` (this page, the default), `"speed"`, `"goal"` or `"prototype"`,
+      or a `fluidroll_env.envs.tasks.Task`; the registered ids `FluidRollSpeed-v0`,
+      `FluidRollGoal-v0` and `FluidRollPrototype-v0` pick the others (see
+      `fluidroll_env.envs.tasks` for their observation extras, reward terms and termination).
     * `randomize`: domain randomisation, drawn per episode from `self.np_random`: None
       (default), `"standard"` (±10 % on the masses, the viscosity and the screw
       efficiency, as `FluidRollRandom-v0`) or a dict such as
-      `{"core_mass": (0.2, 0.3), "fluid_viscosity": 0.1}` (absolute range, or relative
-      half-width). The drawn values are in `info["randomized"]`.
+      `{"core_mass": (0.2, 0.3), "fluid_viscosity": 0.1, "action_delay": (0.0, 0.03)}`
+      (absolute range, or relative half-width) of parameters and of the numeric hardware
+      settings below. The drawn values are in `info["randomized"]`.
     * `render_mode`: `"rgb_array"` or `"human"` (default None).
     * the env settings (`fluidroll_env.EnvSettings`), as keyword arguments or as one value
       `settings=EnvSettings(...)`:
@@ -114,7 +115,23 @@ class FluidRollEnv(gym.Env):
       * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0.0);
       * `reset_noise_scale`: half-width of the start noise, rad and rad/s (default 0.05);
       * `integrator`: an `IntegratorSettings` or a dict of its fields (method and step
-        sizes of the integrator; default method "auto").
+        sizes of the integrator; default method "auto");
+      * the prototype's hardware (docs/prototype.md; every option off by default, which is
+        the paper's model exactly):
+      * `action_delay`: latency from command to motor, s, up to 4 steps (default 0.0);
+      * `motor`: `"torque"` (the ideal source) or `"dc"` (a DC motor: the action is its
+        voltage fraction; default "torque");
+      * `stall_torque`: the DC motor's stall torque, N·m (default None: `max_torque`);
+      * `no_load_speed`: the DC motor's no-load speed at the screw, rad/s (default 480.66);
+      * `motor_time_constant`: first-order lag of the motor's voltage, s (default 0.0);
+      * `observation`: `"state"` (this page's table) or `"sensors"` (gyro, tilt, Hall
+        ring, rod encoder, last command; default "state");
+      * `gyro_noise`: the gyro's white noise, rad/s (default 0.01);
+      * `gyro_bias`: standard deviation of the gyro's per-episode bias, rad/s (default 0.02);
+      * `tilt_noise`: the accelerometer tilt's noise, rad (default 0.02);
+      * `hall_sensors`: Hall sensors round the pipe (default 16);
+      * `encoder_resolution`: the rod encoder's step, m (default 0.000109375);
+      * `sensor_delay`: sensor latency, s, in whole steps up to 4 (default 0.0).
 
     ```python
     >>> import gymnasium as gym

@@ -32,9 +32,9 @@ MAX_ACTION_DELAY_STEPS = 4
 """Longest action latency, in control steps."""
 MAX_SENSOR_DELAY_STEPS = 4
 """Longest sensor latency, in control steps."""
-NO_LOAD_SPEED = 4590.0 * 2.0 * math.pi / 60.0
-"""480.66 rad/s: the no-load speed of the FAULHABER 0816 K 003 SR at the voltage where its stall torque is
-0.4 mN·m (see `EnvSettings`)."""
+NO_LOAD_SPEED = 480.66
+"""rad/s: 4 590 min⁻¹, the no-load speed of the FAULHABER 0816 K 003 SR at the voltage where its stall torque
+is 0.4 mN·m (see `EnvSettings`)."""
 ENCODER_RESOLUTION = 0.007 / 64.0
 """1.09375e-4 m: 64 counts per revolution of the 7 mm ball screw (see `EnvSettings`)."""
 

@@ -11,7 +11,11 @@ metrics, and writes into ``out``:
 * ``trajectories.png``: for one representative episode (default the first, seed ``seed``)
   x(t), θ̇(t), the core's absolute angle φ = θ + γ wrapped to [−π, π], and T_m(t), one line
   per controller (the paper's Fig. 4 panels);
-* ``returns.png``: mean return ± std per controller.
+* ``returns.png``: mean return ± std per controller;
+* with ``videos``, ``videos/<controller>.mp4``, ``videos/race.mp4`` and ``videos/race.gif`` of the
+  plotted episode (`fluidroll_env.studies.video`);
+* with ``replay``, ``replay.html``, the plotted episode as an offline replay page
+  (`fluidroll_env.studies.replay`).
 
 Every file is written atomically (temporary file in the same folder, then ``os.replace``).
 
@@ -76,9 +80,15 @@ from ..control import (
     resolve_agent,
 )
 from ..control.rollout import Trajectory, run_episode
+from ..envs.registry import fluidroll_ids
+from ..envs.single import FluidRollEnv
 from ..envs.tasks import COMMON_METRICS, ENERGY_METRICS, Metric
+from ..physics.settings import EnvSettings
 from ..util.progress import progress_bar
+from .recording import Recording
+from .replay import write_replay
 from .report import finite, jsonable, markdown_table, write_outputs
+from .video import check_video_support, write_videos
 
 __all__ = [
     "SCHEMA", "Metric", "COMMON_METRICS", "metrics_for", "evaluate", "evaluate_controller",
@@ -184,7 +194,7 @@ def _unique_names(controllers: list[Controller]) -> None:
 def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:0.27", "const:best", "pd"), *,
              episodes: int = 20, seed: int = 0, env_kwargs: dict | None = None, out: str | None = None,
              progress: bool = True, plots: bool = True, plot_episode: int = 0, device: str = "cpu",
-             reference_scan: bool = True) -> dict:
+             reference_scan: bool = True, videos: bool = False, replay: bool = False) -> dict:
     """Evaluate every controller spec on the same seeded episodes; returns the results (schema `SCHEMA`).
 
     Args:
@@ -200,13 +210,14 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         device: torch device of SB3 agents.
         reference_scan: if ``const:best`` is not among the controllers, still find it by the
             (cheap, batched) scan so that every controller gets a ratio to it.
+        videos: write the plotted episode's videos into ``out/videos`` (needs pygame and imageio).
+        replay: write the plotted episode's replay page ``out/replay.html``.
 
     Raises:
-        ValueError: a bad spec, episode count or env keyword (before any episode runs).
+        ValueError: a bad spec, episode count or env keyword, or videos or a replay page
+            without ``out`` or without the packages they need (before any episode runs).
     """
     import gymnasium as gym
-
-    import fluidroll_env  # noqa: F401  (registers the envs)
 
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
@@ -214,6 +225,10 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         raise ValueError(f"plot_episode must lie in [0, {episodes - 1}], got {plot_episode}")
     if not controllers:
         raise ValueError("no controllers to evaluate")
+    if (videos or replay) and out is None:
+        raise ValueError("videos and the replay page are written into out: give an output folder")
+    if videos:
+        check_video_support()
     env_kwargs = dict(env_kwargs or {})
     specs = list(controllers)
     built = [make_controller(spec, seed=seed, progress=progress, device=device) for spec in specs]
@@ -222,10 +237,10 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         env = gym.make(env_id, **env_kwargs)
     except gym.error.Error as exc:
         raise ValueError(f"cannot make env {env_id!r}: {exc} "
-                         f"Registered FluidRoll ids: {', '.join(fluidroll_env.fluidroll_ids())}") from None
+                         f"Registered FluidRoll ids: {', '.join(fluidroll_ids())}") from None
     except TypeError as exc:
-        valid = [*(n for n in inspect.signature(fluidroll_env.FluidRollEnv).parameters if n != "setting_kwargs"),
-                 *fluidroll_env.EnvSettings.field_names()]
+        valid = [*(n for n in inspect.signature(FluidRollEnv).parameters if n != "setting_kwargs"),
+                 *EnvSettings.field_names()]
         raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}; "
                          f"FluidRoll envs take {', '.join(valid)}") from None
     seeds = [int(seed) + j for j in range(episodes)]
@@ -249,6 +264,14 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
     results = _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, references)
     if out is not None:
         write_outputs(results, runs, out, plots=plots)
+        if videos or replay:
+            recording = Recording(env_id, seeds[plot_episode], [r.controller.name for r in runs],
+                                  [r.trajectory for r in runs], env.unwrapped.core.sim.params,
+                                  env.unwrapped.max_torque, env.unwrapped.dt)
+            if videos:
+                write_videos(recording, os.path.join(out, "videos"), progress=progress)
+            if replay:
+                write_replay(recording, os.path.join(out, "replay.html"))
     return results
 
 
@@ -275,12 +298,16 @@ def _ratio(mean: float, ref: dict | None):
 
 
 def _versions() -> dict:
+    import importlib.metadata
+
     import gymnasium
 
-    import fluidroll_env
-
+    try:
+        version = importlib.metadata.version("fluidroll_env")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        version = None
     out = {"python": platform.python_version(), "numpy": np.__version__, "gymnasium": gymnasium.__version__,
-           "fluidroll_env": getattr(fluidroll_env, "__version__", None)}
+           "fluidroll_env": version}
     if "stable_baselines3" in sys.modules:
         out["stable_baselines3"] = sys.modules["stable_baselines3"].__version__
     return out
