@@ -160,3 +160,16 @@ def test_a_rod_beyond_the_no_load_speed_fails_the_step_and_changes_nothing():
     _, reward, _, truncated, info = env.step(np.array([1.0], dtype=np.float32))
     assert info["numerical_error"] and truncated and reward == 0.0
     assert core.sim.states.tobytes() == before.tobytes()
+
+
+def test_every_hardware_entry_is_read_by_a_kernel():
+    """Each ``H_*`` entry of the hardware vector is filled and read by a compiled kernel of the physics."""
+    import fluidroll_env.physics as physics
+    from fluidroll_env.physics import hardware
+
+    constants = [n for n in vars(hardware) if n.startswith("H_")]
+    assert sorted(getattr(hardware, n) for n in constants) == list(range(hardware.N_HARDWARE_PARAMETERS))
+    folder = physics.__path__[0]
+    readers = "".join(open(f"{folder}/{name}", encoding="utf-8").read()
+                      for name in ("motor.py", "sensors.py", "hardware_state.py"))
+    assert not [n for n in constants if f"[{n}]" not in readers and f", {n}]" not in readers]

@@ -123,9 +123,8 @@ class ParticleFilter:
         self.rng = np.random.default_rng([self.seed, self._episodes])
         self._episodes += 1
         self.settings = settings
-        self.core = FluidRollCore(n, params=source.sim.params, task=source.task,
-                                  settings=settings.replace(observation="state"),
-                                  hardware=source.sim.hardware is not None)
+        self.core = FluidRollCore(n, params=source.sim.params, task=source.task, settings=settings,
+                                  hardware=source.sim.hardware is not None)  # its readings go unused
         sim = self.core.sim
         ranges = source.randomize
         process_noise, noise_floor = self.requested
