@@ -7,7 +7,8 @@
 * ``picture``: ``docs/figures/fluidroll.png``, FluidRoll-v0 at 0.24 mN·m from rest, at the frame
   where the core is farthest forward;
 * ``envs``: ``docs/figures/envs/<id>.gif`` for every id of the registry, the ``pd`` controller
-  on ``env.reset(seed=0)``, 360 × 240 pixels at 12.5 frames per second (real time);
+  (``pd-estimator`` for an id that observes its sensors) on ``env.reset(seed=0)``, 360 × 240
+  pixels at 12.5 frames per second (real time);
 * ``race``: ``docs/figures/race.gif``, the ``videos/race.gif`` that
   ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
   --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder.
@@ -57,13 +58,14 @@ def picture(figures: str = FIGURES) -> str:
 
 
 def envs(figures: str = FIGURES) -> list[str]:
-    """One GIF per registered id: the pd controller on the episode env.reset(seed=0)."""
+    """One GIF per registered id: the pd controller (on its estimate, for sensors) on the episode env.reset(seed=0)."""
     from fluidroll_env.studies.recording import record_episode
     from fluidroll_env.studies.video import controller_frames, write_gif
 
     paths = []
-    for env_id in ENV_IDS:
-        recording = record_episode(env_id, ["pd"], seed=0)
+    for env_id, kwargs in ENV_IDS.items():
+        recording = record_episode(env_id, ["pd-estimator" if kwargs.get("observation") == "sensors" else "pd"],
+                                   seed=0)
         every = 4
         frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240))) if k % every == 0)
         path = os.path.join(figures, "envs", f"{env_id}.gif")

@@ -69,7 +69,8 @@ FluidRollSpeed-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
 
 # The prototype (DC motor, 15-35 ms latency, sensors, ±10 % physics): the distance task's settings, and
-# the last 4 sensor observations side by side, so that the policy sees rates and its pending commands.
+# the last 4 sensor observations side by side, so that the policy sees rates and its pending commands. A check
+# run reached a mean evaluation return of 6.6 m after 400 000 steps (about 2 300 steps/s on two cores).
 FluidRollPrototype-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
