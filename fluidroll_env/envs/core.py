@@ -79,8 +79,9 @@ class FluidRollCore:
         # The values each robot drew (nominal until its first reset), kept for the infos.
         self.drawn = np.tile(np.array([self._drawn(name, 0) for name, _, _ in self.randomize], dtype=np.float64),
                              (self.num_robots, 1))
+        self._drawn_info = [dict(zip(self._drawn_names, row.tolist())) for row in self.drawn]  # info's form
         self.robots = Robots(self.sim)
-        sensors = settings.observation == "sensors"
+        self._sensors = sensors = settings.observation == "sensors"  # fixed for the env's life
         names, low, high = ((SENSOR_OBSERVATION_NAMES, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH) if sensors
                             else (OBSERVATION_NAMES, OBSERVATION_LOW, OBSERVATION_HIGH))
         self.observation_names = names + tuple(self.task.extra_observations)
@@ -114,9 +115,11 @@ class FluidRollCore:
         if self.randomize:
             # rng.uniform(lows, highs), without its overhead for array bounds: the same numbers, bit for bit.
             self.drawn[row] = self._lows + (self._highs - self._lows) * rng.random(len(self._lows))
+            values = self.drawn[row].tolist()
             physics, hardware = {}, {}
-            for (name, _, _), value, is_hardware in zip(self.randomize, self.drawn[row].tolist(), self._hardware_drawn):
+            for (name, _, _), value, is_hardware in zip(self.randomize, values, self._hardware_drawn):
                 (hardware if is_hardware else physics)[name] = value
+            self._drawn_info[row] = dict(zip(self._drawn_names, values))
             self.sim.set_row_params(row, drawn_params(self.sim.params, physics),
                                     drawn_settings(self.settings, hardware) if hardware else None)
         start = rest_state()
@@ -162,9 +165,8 @@ class FluidRollCore:
         The state observation, or with ``observation="sensors"`` the sensor observation
         (`fluidroll_env.physics.sensors`), then the task's entries.
         """
-        if self.settings.observation == "sensors":
-            h = self.sim.hardware
-            observe_sensors(h.state, h.matrix, self.sim.param_matrix, self._obs)
+        if self._sensors:
+            observe_sensors(self.sim.hardware.state, self.sim.hardware.matrix, self.sim.param_matrix, self._obs)
         else:
             observe(self.sim.states, self.sim.param_matrix, self._obs)
         return self._with_extras(self._obs)
@@ -190,7 +192,7 @@ class FluidRollCore:
         for key, value in self.task.info(self.robots).items():
             info[key] = value[row].item()
         if self.randomize:
-            info["randomized"] = dict(zip(self._drawn_names, self.drawn[row].tolist()))
+            info["randomized"] = self._drawn_info[row].copy()
         return info
 
     def _drawn(self, name: str, row: int) -> float:

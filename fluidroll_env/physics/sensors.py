@@ -141,7 +141,12 @@ def start_readings(i, states, hw, p, hw_state, rng, dt):
 
 
 @njit(**KERNEL_OPTIONS)
-def _observe_sensors(hw_state, hw, p, low, high, out):
+def observe_sensors(hw_state, hw, p, out):
+    """Write the sensor observation of every robot into ``out`` ((N, 9) float32), clipped to its bounds.
+
+    ``hw_state`` is the robots' hardware state matrix (`hardware_state.HardwareState.state`),
+    ``hw`` and ``p`` their hardware and kernel parameter rows.
+    """
     for i in range(hw_state.shape[0]):
         row = hw_state[i]
         r = S_READINGS + N_READINGS * int(hw[i, H_SENSOR_DELAY_STEPS])
@@ -155,14 +160,4 @@ def _observe_sensors(hw_state, hw, p, low, high, out):
         out[i, 7] = row[r + R_STROKE]
         out[i, 8] = row[S_COMMANDS]
         for k in range(9):
-            out[i, k] = min(max(out[i, k], low[k]), high[k])
-
-
-def observe_sensors(hw_state: np.ndarray, hw: np.ndarray, param_matrix: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Write the sensor observation of every robot into ``out`` ((N, 9) float32), clipped to its bounds.
-
-    ``hw_state`` is the robots' hardware state matrix (`hardware_state.HardwareState.state`),
-    ``hw`` and ``param_matrix`` their hardware and kernel parameter rows.
-    """
-    _observe_sensors(hw_state, hw, param_matrix, SENSOR_OBSERVATION_LOW, SENSOR_OBSERVATION_HIGH, out)
-    return out
+            out[i, k] = min(max(out[i, k], SENSOR_OBSERVATION_LOW[k]), SENSOR_OBSERVATION_HIGH[k])

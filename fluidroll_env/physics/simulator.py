@@ -250,7 +250,7 @@ class FluidRollSimulator:
     def info(self, row: int) -> dict:
         """The physical diagnostics of robot ``row`` as Python scalars (see `infos`)."""
         th, thd, ga, gad, d, v, s = self.states[row].tolist()
-        return {
+        info = {
             "theta": th,
             "theta_dot": thd,
             "gamma": ga,
@@ -263,17 +263,11 @@ class FluidRollSimulator:
             "motor_torque": float(self.motor_torque[row]),
             "circulations": int(self.circulations[row]),
             "upper_hemisphere": math.cos(th + ga) < 0.0,
-            **self._motor_info(row),
         }
-
-    def _motor_info(self, row=None) -> dict:
-        """The DC motor's electrical energy and mechanical work over the last step (J), if it has one."""
-        if self.settings.motor != "dc" or self.hardware is None:
-            return {}
-        energy = self.hardware.energy
-        if row is None:
-            return {"motor_electrical_energy": energy[:, 0].copy(), "motor_mechanical_work": energy[:, 1].copy()}
-        return {"motor_electrical_energy": float(energy[row, 0]), "motor_mechanical_work": float(energy[row, 1])}
+        if self.hardware is not None and self.settings.motor == "dc":  # the motor's energy in the last step
+            energy = self.hardware.energy[row].tolist()
+            info["motor_electrical_energy"], info["motor_mechanical_work"] = energy
+        return info
 
     def infos(self) -> dict:
         """The physical diagnostics of all robots, each an (N,) array.
@@ -285,7 +279,7 @@ class FluidRollSimulator:
         energy the motor drew and the work it did on the screw in the last step (J).
         """
         s = self.states
-        return {
+        infos = {
             "theta": s[:, THETA].copy(),
             "theta_dot": s[:, THETA_DOT].copy(),
             "gamma": s[:, GAMMA].copy(),
@@ -298,6 +292,9 @@ class FluidRollSimulator:
             "motor_torque": self.motor_torque.copy(),
             "circulations": self.circulations.copy(),
             "upper_hemisphere": np.cos(s[:, THETA] + s[:, GAMMA]) < 0.0,
-            **self._motor_info(),
         }
+        if self.hardware is not None and self.settings.motor == "dc":
+            infos["motor_electrical_energy"] = self.hardware.energy[:, 0].copy()
+            infos["motor_mechanical_work"] = self.hardware.energy[:, 1].copy()
+        return infos
 
