@@ -42,7 +42,7 @@ from .dynamics import (
     body_derivatives_at,
 )
 from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
-from .rod import ideal_rod, rod_pressure
+from .rod import ROD_IDEAL, dc_pressure, dc_rod_grid, ideal_rod, rod_pressure
 from .settings import IntegratorSettings
 
 __all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "rk4_segment",
@@ -119,11 +119,30 @@ def rk4_segment(th, thd, ga, gad, rod, drive, stroke, duration, h_max, p):
     sector = _sector(th + ga)
     passes = 0
     energy = 0.0
-    pa, fa, ea = rod_pressure(rod, 0.0, stroke, p)
-    for k in range(n):
-        t0 = k * h
-        pm, fm, em = rod_pressure(rod, t0 + 0.5 * h, stroke, p)
-        pb, fb, eb = rod_pressure(rod, t0 + h, stroke, p)
+    if rod[0] == ROD_IDEAL:
+        pa, fa, ea = rod_pressure(rod, 0.0, stroke, p)
+        for k in range(n):
+            t0 = k * h
+            pm, fm, em = rod_pressure(rod, t0 + 0.5 * h, stroke, p)
+            pb, fb, eb = rod_pressure(rod, t0 + h, stroke, p)
+            th, thd, ga, gad = rk4_body_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
+            pa, fa = pb, fb
+            new_sector = _sector(th + ga)
+            passes += abs(new_sector - sector)
+            sector = new_sector
+        return th, thd, ga, gad, passes, energy
+    # The DC motor: its rod's speed on the grid of stage times (every half substep) by its exact recurrence.
+    q, g, c, r = dc_rod_grid(rod, 0.5 * h)
+    w = rod[1]
+    lag = 1.0
+    pa, fa, ea = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
+    for _ in range(n):
+        w = q * w + g + c * lag
+        lag *= r
+        pm, fm, em = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
+        w = q * w + g + c * lag
+        lag *= r
+        pb, fb, eb = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
         th, thd, ga, gad = rk4_body_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
         energy += h / 6.0 * (ea + 4.0 * em + eb)
         pa, fa, ea = pb, fb, eb

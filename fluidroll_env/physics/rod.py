@@ -36,7 +36,7 @@ from numba import njit
 from .dynamics import KERNEL_OPTIONS, pressure_at_core, pressure_from_pump
 
 __all__ = ["ROD_IDEAL", "ROD_DC", "SERIES_LIMIT", "ideal_rod", "dc_rod", "phi1", "phi2", "dc_rod_motion",
-           "rod_pressure",
+           "rod_pressure", "dc_pressure", "dc_rod_grid",
            "dc_reversal_time"]
 
 ROD_IDEAL = 0.0
@@ -155,9 +155,35 @@ def rod_pressure(rod, t, stroke, p):
         pressure, flow = pressure_at_core(rod[3], rod[1] + rod[2] * t, stroke, p)
         return pressure, flow, 0.0
     w, v = _dc_rod_speed(rod, t)
-    torque = rod[7] * (v - rod[8] * w)
-    pressure, flow = pressure_from_pump(torque, stroke * w, stroke, p)
-    return pressure, flow, rod[9] * v * torque
+    return dc_pressure(rod, w, v, stroke, p)
+
+
+@njit(**KERNEL_OPTIONS)
+def dc_pressure(rod, speed, voltage, stroke, p):
+    """``(P_p, V_p, electrical power)`` of a DC rod at ``speed`` w (m/s) under the voltage fraction ``voltage``."""
+    torque = rod[7] * (voltage - rod[8] * speed)
+    pressure, flow = pressure_from_pump(torque, stroke * speed, stroke, p)
+    return pressure, flow, rod[9] * voltage * torque
+
+
+@njit(**KERNEL_OPTIONS)
+def dc_rod_grid(rod, delta):
+    """``(q, g, c, r)``: a DC rod's speed on a grid of ``delta`` s, exactly, without an exponential per point.
+
+    From one grid point to the next, w ← q w + g + c L and L ← r L, where L = e^{−αt} is the
+    lag's factor (1 at the segment's start): q = e^{−λδ}, g = K |u| δ φ1(−λδ), c = K b D(δ),
+    r = e^{−αδ}; the voltage fraction is |u| + b L. This is the closed form's own recurrence, so
+    the integrator's stage times, a uniform grid, cost a few multiplications each.
+    """
+    gain, decay, voltage, offset = rod[2], rod[3], rod[4], rod[5]
+    z = -decay * delta
+    f1 = phi1(z)
+    q = 1.0 + z * f1
+    g = gain * voltage * delta * f1
+    if offset == 0.0:
+        return q, g, 0.0, 1.0
+    d, _ = _lag_terms(decay, rod[6], delta)
+    return q, g, gain * offset * d, math.exp(-rod[6] * delta)
 
 
 @njit(**KERNEL_OPTIONS)
