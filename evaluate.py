@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -30,7 +31,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         + " (torques in mN·m; optimal's options set its search budget, e.g. optimal:population=64,iterations=5)",
     )
     p.add_argument("--episodes", type=int, default=20, help="episodes per controller")
-    p.add_argument("--seed", type=int, default=0, help="episode j starts from env.reset(seed=seed + j)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="episode j starts from env.reset(seed=seed + j); test episodes use seeds 0-99 "
+                        "(docs/benchmark.md, seed protocol)")
     p.add_argument(
         "--env-kwargs", nargs="*", default=[], metavar="K:V",
         help="env keyword arguments, values as Python literals, e.g. max_torque:0.3e-3",
@@ -48,6 +51,8 @@ def main(argv=None) -> int:
     from fluidroll_env.util.atomic import check_output_folder
 
     args = parse_args(argv)
+    # Warnings (an episode cut short, seeds outside the test range) as one line each, not a source listing.
+    warnings.formatwarning = lambda message, category, *rest, **kw: f"evaluate.py: warning: {message}\n"
     try:
         check_output_folder(args.out)  # before the episodes, not after them
         results = evaluate(

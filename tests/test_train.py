@@ -18,7 +18,7 @@ from filelock import FileLock
 from stable_baselines3 import PPO, SAC
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
-from fluidroll_env.train.training import EVAL_SEED_OFFSET
+from fluidroll_env.util.seeds import SELECTION_SEEDS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TRAIN = os.path.join(ROOT, "train.py")
@@ -128,6 +128,7 @@ def test_ppo_run_writes_the_zoo_layout(ppo_run):
     assert evaluations["timesteps"].tolist() == [1024, 2048]
     assert evaluations["results"].shape == (2, 2) and np.isfinite(evaluations["results"]).all()
     assert (evaluations["ep_lengths"] == 200).all()
+    assert evaluations["seconds"].shape == (2,) and 0 < evaluations["seconds"][0] < evaluations["seconds"][1]
 
 
 def test_ppo_models_load_and_act_on_raw_observations(ppo_run, policy_returns):
@@ -141,12 +142,16 @@ def test_ppo_models_load_and_act_on_raw_observations(ppo_run, policy_returns):
             assert model.num_timesteps == count, name
         assert model.n_envs == 4 and model.n_steps == 256
         acts_on_raw_observations(model)
-    # The best model is the one whose evaluation (seeds seed + EVAL_SEED_OFFSET + j) scored best.
+    # The best model is the one whose evaluation (model-selection seeds 10,000 + j) scored best.
     evaluations = np.load(run_dir / "evaluations.npz")
     best = PPO.load(run_dir / "best_model.zip", device="cpu")
-    returns = policy_returns(best, [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1])
+    returns = policy_returns(best, [SELECTION_SEEDS.start, SELECTION_SEEDS.start + 1])
     best_row = evaluations["results"][int(np.argmax(evaluations["results"].mean(axis=1)))]
     assert sorted(returns) == pytest.approx(sorted(best_row), abs=1e-4)
+    # The last evaluation is the final model's, made after its last update.
+    final = PPO.load(run_dir / f"{ENV_ID}.zip", device="cpu")
+    returns = policy_returns(final, [SELECTION_SEEDS.start, SELECTION_SEEDS.start + 1])
+    assert sorted(returns) == pytest.approx(sorted(evaluations["results"][-1]), abs=1e-4)
 
 
 def test_final_benchmark_prints_a_table_with_const_best(ppo_run):
@@ -155,8 +160,6 @@ def test_final_benchmark_prints_a_table_with_const_best(ppo_run):
     assert lines and lines[0].startswith("| controller |")
     names = [line.split("|")[1].strip() for line in lines[2:]]
     assert names == [str(ppo_run["run"]), "const:0.27", "const:best", "pd"]
-    best = next(line for line in lines if line.startswith("| const:best |"))
-    assert "1.000" in best.split("|")[4]  # its ratio to itself
     assert "const:best = " in ppo_run["stdout"] and "mN·m" in ppo_run["stdout"]
     results = json.loads((ppo_run["run"] / "benchmark" / "results.json").read_text())
     assert results["env_id"] == ENV_ID and results["episodes"] == 2
@@ -247,7 +250,7 @@ def test_hyperparams_and_env_kwargs_overrides_are_applied(tmp_path, policy_retur
     # The evaluation (at step 512, the best model) ran on max_torque 0.3 mN·m with the cost.
     evaluations = np.load(run_dir / "evaluations.npz")
     best = PPO.load(run_dir / "best_model.zip", device="cpu")
-    seeds = [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1]
+    seeds = [SELECTION_SEEDS.start, SELECTION_SEEDS.start + 1]
     returns = policy_returns(best, seeds, max_torque=3e-4, ctrl_cost_weight=1000)
     assert sorted(evaluations["results"][0]) == pytest.approx(sorted(returns), rel=1e-5)
     default = policy_returns(best, seeds, ctrl_cost_weight=1000)

@@ -75,14 +75,19 @@ from ..control import (
 from ..control.rollout import Trajectory, run_episode
 from ..envs.tasks import COMMON_METRICS, Metric
 from ..util.progress import progress_bar
+from ..util.seeds import outside_test_range
 from .report import finite, jsonable, markdown_table, write_outputs
 
 __all__ = [
     "SCHEMA", "Metric", "COMMON_METRICS", "metrics_for", "evaluate", "evaluate_controller",
-    "markdown_table", "write_outputs", "benchmark_run", "parse_env_kwargs", "ControllerRun",
+    "markdown_table", "write_outputs", "benchmark_run", "parse_env_kwargs", "ControllerRun", "SeedRangeWarning",
 ]
 
 SCHEMA = "fluidroll-evaluation/1"
+
+
+class SeedRangeWarning(UserWarning):
+    """Episodes of a benchmark use seeds outside the test range 0–99 (`fluidroll_env.util.seeds`)."""
 
 
 def metrics_for(env) -> tuple[Metric, ...]:
@@ -219,6 +224,12 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
         raise ValueError(f"env {env_id!r} rejects the keyword arguments {env_kwargs}: {exc}; "
                          f"FluidRoll envs take {', '.join(valid)}") from None
     seeds = [int(seed) + j for j in range(episodes)]
+    outside = outside_test_range(seeds)
+    if outside:
+        which = f"seed {outside[0]}" if len(outside) == 1 else f"seeds {outside[0]}–{outside[-1]}"
+        warnings.warn(f"{len(outside)} of the {episodes} episodes ({which}) lie outside "
+                      f"the test range 0–99; seeds 100–999,999 are for model selection and tuning, seeds from "
+                      f"1,000,000 for training (docs/benchmark.md, seed protocol)", SeedRangeWarning, stacklevel=2)
     metrics = metrics_for(env)
     try:
         # Cheap preparations (and their checks) first, so that a bad spec fails before long planning.

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from ..util.atomic import atomic_save, atomic_write
 
-__all__ = ["ProgressBar", "Diagnostics", "PeriodicEvaluation", "CheckpointSaver"]
+__all__ = ["ProgressBar", "Diagnostics", "PeriodicEvaluation", "CheckpointSaver", "BEST_NORMALIZATION"]
 
 
 def _mean_return(model) -> float | None:
@@ -66,16 +67,25 @@ class Diagnostics(BaseCallback):
                 self.logger.record(f"fluidroll/{name}", float(np.mean(values)))
 
 
+BEST_NORMALIZATION = "best_model_vecnormalize.pkl"
+"""The normalisation statistics saved with ``best_model.zip`` (those of its step), beside it."""
+
+
 class PeriodicEvaluation(BaseCallback):
     """Evaluates the deterministic policy on the same seeded episodes every ``eval_every`` env steps.
 
-    Writes ``evaluations.npz`` (SB3's keys: timesteps, results, ep_lengths) and ``best_model.zip``
-    atomically. ``on_result(mean_return, num_timesteps)`` may return False to stop training
-    (used for pruning in hyper-parameter searches).
+    Writes ``evaluations.npz`` atomically (SB3's keys timesteps, results, ep_lengths, plus
+    ``seconds``: wall-clock seconds since training started, evaluations included) and
+    ``best_model.zip``; with observation normalisation, the statistics of the best model's step
+    go beside it as `BEST_NORMALIZATION`. With ``final_timesteps``, the evaluation due at or
+    after that step is made once training has ended, on the final model (after the last
+    update), so the last row of ``evaluations.npz`` is the final model's.
+    ``on_result(mean_return, num_timesteps)`` may return False to stop training (used for
+    pruning in hyper-parameter searches).
     """
 
     def __init__(self, eval_env, eval_every: int, n_episodes: int, seed: int, run_dir: str | None,
-                 params_dir: str | None = None, on_result=None):
+                 params_dir: str | None = None, on_result=None, final_timesteps: int | None = None):
         super().__init__()
         self.eval_env = eval_env
         self.eval_every = eval_every
@@ -84,21 +94,32 @@ class PeriodicEvaluation(BaseCallback):
         self.run_dir = run_dir
         self.params_dir = params_dir
         self.on_result = on_result
+        self.final_timesteps = final_timesteps
         self.timesteps: list[int] = []
         self.results: list[list[float]] = []
         self.lengths: list[list[int]] = []
+        self.seconds: list[float] = []
         self.best_mean = -np.inf
         self.last_mean = None
         self._next = None
+        self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
         self._next = self.num_timesteps + self.eval_every
+        self._t0 = time.perf_counter()
 
     def _on_step(self) -> bool:
         if self.num_timesteps < self._next:
             return True
+        if self.final_timesteps is not None and self.num_timesteps >= self.final_timesteps:
+            return True  # made in _on_training_end, on the model after its last update
         self._next += self.eval_every * max(1, (self.num_timesteps - self._next) // self.eval_every + 1)
         return self.evaluate()
+
+    def _on_training_end(self) -> None:
+        if self.final_timesteps is not None and self.num_timesteps >= self.final_timesteps and (
+                not self.timesteps or self.timesteps[-1] != self.num_timesteps):
+            self.evaluate()
 
     def evaluate(self) -> bool:
         """Run one evaluation now; returns False if ``on_result`` asks to stop."""
@@ -117,17 +138,19 @@ class PeriodicEvaluation(BaseCallback):
         self.timesteps.append(self.num_timesteps)
         self.results.append(list(returns))
         self.lengths.append(list(lengths))
+        self.seconds.append(time.perf_counter() - self._t0)
         self.logger.record("eval/mean_reward", mean)
         self.logger.record("eval/std_reward", float(np.std(returns)))
         if self.run_dir is not None:
             with atomic_write(os.path.join(self.run_dir, "evaluations.npz"), "wb") as f:
                 np.savez(f, timesteps=np.array(self.timesteps), results=np.array(self.results),
-                         ep_lengths=np.array(self.lengths))
+                         ep_lengths=np.array(self.lengths), seconds=np.array(self.seconds))
             if mean > self.best_mean:
-                atomic_save(self.model.save, os.path.join(self.run_dir, "best_model.zip"), suffix=".zip")
+                # The statistics first: a best model present means its statistics are too.
                 env = self.model.get_env()
-                if isinstance(env, VecNormalize) and self.params_dir is not None:
-                    atomic_save(env.save, os.path.join(self.params_dir, "vecnormalize.pkl"))
+                if isinstance(env, VecNormalize):
+                    atomic_save(env.save, os.path.join(self.run_dir, BEST_NORMALIZATION))
+                atomic_save(self.model.save, os.path.join(self.run_dir, "best_model.zip"), suffix=".zip")
         self.best_mean = max(self.best_mean, mean)
         if self.on_result is not None:
             return self.on_result(mean, self.num_timesteps) is not False

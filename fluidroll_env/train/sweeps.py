@@ -4,9 +4,10 @@ A sweep is an Optuna study. Each trial samples the algorithm's search space
 (`fluidroll_env.search_spaces`), trains an agent for ``-n`` env steps and is
 scored by the mean return (distance rolled, m) of the deterministic policy over
 ``--eval-episodes`` seeded evaluation episodes, on envs separate from training's
-(the same episodes for every trial). ``--n-evaluations`` evaluations per trial,
-evenly spaced and the last one after training, are reported to the pruner,
-which may stop a trial early (state PRUNED).
+(the same episodes for every trial: seeds 20,000 + j, the sweeps' part of the tuning
+range of `fluidroll_env.util.seeds`; training envs are seeded from 1,000,000).
+``--n-evaluations`` evaluations per trial, evenly spaced and the last one after
+training, are reported to the pruner, which may stop a trial early (state PRUNED).
 
 Storage. By default the study is the SQLite file
 ``<log_folder>/<algo>/optuna/<study>.db``, the study name ``<algo>-<env>``. Any
@@ -47,6 +48,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
+from ..util.seeds import sweep_seeds, training_seed
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 from .search_spaces import GROUPS, SEARCH_SPACES
 from .storage import (
@@ -194,6 +196,8 @@ class _Setup:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")
         if config.n_startup_trials < 0:
             raise ValueError(f"--n-startup-trials must be >= 0, got {config.n_startup_trials}")
+        training_seed(config.seed)  # a negative seed has no training seeds
+        sweep_seeds(config.eval_episodes)  # the trials' episodes must fit the sweeps' seed range
         if config.sampler not in ("tpe", "random"):
             raise ValueError(f"--sampler must be tpe or random, got {config.sampler!r}")
         if config.pruner not in ("median", "halving", "none"):
@@ -246,8 +250,9 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from ..envs.sb3 import make_sb3_env
+    from ..util.seeds import SWEEP_SEEDS
     from .callbacks import PeriodicEvaluation
-    from .training import EVAL_SEED_OFFSET, algorithm_classes, normalized
+    from .training import algorithm_classes, normalized
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -284,14 +289,16 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
         torch.set_num_threads(1)
         env_kwargs = prepared["env_kwargs"]
-        venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=config.seed, **env_kwargs)
+        env_seed = training_seed(config.seed, setup.n_envs)
+        venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=env_seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         model = algorithm_classes()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device,
                                                  verbose=0, **prepared["algo_kwargs"])
+        venv.seed(env_seed)  # SB3 seeded the envs with the agent's seed: back to the training range
         evaluation = TrialEvaluation(
             eval_env, eval_every=max(1, setup.n_timesteps // config.n_evaluations), n_episodes=config.eval_episodes,
-            seed=config.seed + EVAL_SEED_OFFSET, run_dir=None, on_result=on_result,
+            seed=SWEEP_SEEDS.start, run_dir=None, on_result=on_result,
         )
         model.learn(setup.n_timesteps, callback=[evaluation, StopOnRequest()])
         if setup.stop.is_set():

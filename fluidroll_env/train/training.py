@@ -5,7 +5,9 @@
 
 * ``<env>.zip``: the final model (also written on Ctrl-C or SIGTERM);
 * ``best_model.zip`` and ``evaluations.npz``: the best model and the periodic
-  evaluations (deterministic policy, the same seeded episodes every time);
+  evaluations (deterministic policy, the same model-selection episodes every time,
+  the last one on the final model), with ``best_model_vecnormalize.pkl`` beside the
+  best model when ``normalize`` is on;
 * ``rl_model_<steps>_steps.zip``: periodic checkpoints (``--save-freq``), with the
   replay buffer beside them for off-policy algorithms;
 * ``replay_buffer.pkl`` (off-policy algorithms) and ``<env>/vecnormalize.pkl``
@@ -18,7 +20,10 @@
 
 Every file is written atomically (``monitor.csv`` and the TensorBoard logs, which
 grow line by line, excepted). Training envs are the batched simulator behind the SB3
-adapter; evaluation envs are separate.
+adapter; evaluation envs are separate. Seeds follow the protocol of
+`fluidroll_env.util.seeds`: training sub-env i of run seed s is seeded
+1,000,000 + 10,000 s + i, the evaluations that choose the best model use episodes
+10,000 + j, and neither ever meets the test episodes 0–99.
 
 Everything that can be checked before training (algorithm, env id, hyper-parameters,
 env keyword arguments, the model to continue) is checked before the run folder is
@@ -47,15 +52,13 @@ from dataclasses import dataclass, field
 import yaml
 
 from ..util.atomic import atomic_save, write_json, write_text
+from ..util.seeds import SELECTION_SEEDS, selection_seeds, training_seed
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
 
 __all__ = [
-    "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "EVAL_SEED_OFFSET",
-    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized",
+    "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "continue_command",
+    "check_model_file", "algorithm_classes", "stop_signals", "normalized",
 ]
-
-EVAL_SEED_OFFSET = 10_000
-"""Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` so that they differ from training."""
 
 
 def algorithm_classes() -> dict:
@@ -80,7 +83,7 @@ class TrainConfig:
     n_timesteps: int = -1
     """Environment steps to train for (-1: the hyper-parameter file's n_timesteps)."""
     seed: int = 0
-    """Random seed of the agent and the training envs."""
+    """Random seed of the agent (its training envs are seeded from 1,000,000 + 10,000 × seed)."""
     n_envs: int = -1
     """Parallel training envs (-1: the file's n_envs)."""
     env_kwargs: dict = field(default_factory=dict)
@@ -107,6 +110,9 @@ class TrainConfig:
     """Show a progress bar."""
     verbose: int = 1
     """0: quiet, 1: progress and summary."""
+    run_folder: str = ""
+    """Write the run into this folder (created; it must not hold a run yet) instead of the next
+    ``<log_folder>/<algo>/<env>_<n>`` ('' : the numbered folder)."""
 
 
 def latest_run_id(log_path: str, env_id: str) -> int:
@@ -165,11 +171,16 @@ def resolve_trained_agent(path: str, env_id: str) -> str:
 
 
 def _companion(model_path: str, kind: str, default: str) -> str:
-    """The replay buffer or normalisation file saved with ``model_path`` (checkpoints have their own)."""
+    """The replay buffer or normalisation file saved with ``model_path`` (checkpoints and the best model
+    have their own)."""
     folder, name = os.path.split(model_path)
     match = _CHECKPOINT.fullmatch(name)
     if match:
         return os.path.join(folder, f"rl_model_{kind}_{match.group(1)}_steps.pkl")
+    if name == "best_model.zip" and kind == "vecnormalize":
+        from .callbacks import BEST_NORMALIZATION
+
+        return os.path.join(folder, BEST_NORMALIZATION)
     return default
 
 
@@ -241,6 +252,7 @@ def stop_signals(handler=_raise_keyboard_interrupt):
 
 def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env, n_envs: int, total: int,
                     start: int):
+    # The evaluations choose the best model: model-selection episodes, never the test ones.
     from .callbacks import CheckpointSaver, Diagnostics, PeriodicEvaluation, ProgressBar
 
     callbacks = [Diagnostics()]
@@ -250,7 +262,7 @@ def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env
         callbacks.append(
             PeriodicEvaluation(
                 eval_env, eval_every=config.eval_freq, n_episodes=config.eval_episodes,
-                seed=config.seed + EVAL_SEED_OFFSET, run_dir=run_dir, params_dir=params_dir,
+                seed=SELECTION_SEEDS.start, run_dir=run_dir, params_dir=params_dir, final_timesteps=start + total,
             )
         )
     if config.save_freq > 0:
@@ -307,7 +319,8 @@ def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict):
     from ..envs.sb3 import make_sb3_env
 
     try:
-        venv = make_sb3_env(config.env, num_envs=n_envs, seed=config.seed, monitor=False, **env_kwargs)
+        venv = make_sb3_env(config.env, num_envs=n_envs, seed=training_seed(config.seed, n_envs), monitor=False,
+                            **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=True, **env_kwargs)
     except TypeError as exc:
         raise ValueError(f"--env-kwargs {env_kwargs}: {exc}") from None
@@ -357,6 +370,11 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
     env_kwargs = {**prepared["env_kwargs"], **config.env_kwargs}
     continuing = bool(config.trained_agent)
+    env_seed = training_seed(config.seed, n_envs)
+    if config.eval_freq > 0:
+        selection_seeds(config.eval_episodes)  # checks that they fit the model-selection range
+    if config.run_folder and os.path.isdir(config.run_folder) and os.listdir(config.run_folder):
+        raise ValueError(f"run folder {config.run_folder} is not empty; remove it or choose another")
     if continuing:
         path = resolve_trained_agent(config.trained_agent, config.env)
         check_model_file(config.algo, path)
@@ -366,7 +384,11 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     # Everything that can be checked has been: claim the run folder. Should the model still
     # fail to build or load, or a signal arrive, the folder goes again (nothing was trained).
     log_path = os.path.join(config.log_folder, config.algo)
-    run_dir = new_run_dir(log_path, config.env)
+    if config.run_folder:
+        run_dir = config.run_folder
+        os.makedirs(run_dir, exist_ok=True)
+    else:
+        run_dir = new_run_dir(log_path, config.env)
     params_dir = os.path.join(run_dir, config.env)
     try:
         os.makedirs(params_dir, exist_ok=True)
@@ -403,6 +425,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
             except (TypeError, ValueError, AssertionError) as exc:
                 raise HyperparamError(f"{conf_file} [{config.env}]: {cls.__name__} rejects the "
                                       f"hyper-parameters: {_reason(exc)}") from None
+            venv.seed(env_seed)  # SB3 seeded the envs with the agent's seed: back to the training range
     except BaseException:
         venv.close()
         eval_env.close()
