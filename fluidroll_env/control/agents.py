@@ -6,16 +6,18 @@ of a ``train.py`` run folder (rl-baselines3-zoo's layout); `SB3Agent` acts with 
 
 from __future__ import annotations
 
+import glob
 import json
 import os
-import warnings
+import pickle
+import re
 import zipfile
 
 import numpy as np
 
 from .base import Controller
 
-__all__ = ["SB3_ALGOS", "detect_algorithm", "read_zoo_yaml", "resolve_agent", "SB3Agent"]
+__all__ = ["SB3_ALGOS", "detect_algorithm", "read_zoo_yaml", "resolve_agent", "normalization_file", "SB3Agent"]
 
 
 SB3_ALGOS = {
@@ -87,51 +89,108 @@ def read_zoo_yaml(path: str):
         return yaml.load(f, Loader=Loader)  # noqa: S506 - a SafeLoader subclass
 
 
+def _read_run_yaml(path: str) -> dict:
+    try:
+        loaded = read_zoo_yaml(path)
+    except Exception as exc:
+        raise ValueError(f"{path} cannot be read: {exc}") from None
+    return loaded if isinstance(loaded, dict) else {}
+
+
+def _run_files(run_dir: str) -> tuple[str | None, dict, dict]:
+    """``(env id, args, config)`` of a ``train.py`` run folder: its ``<env>/args.yml`` and ``<env>/config.yml``.
+
+    The env id is read from the folder name ``<env>_<n>`` when it has that form, else from the one
+    sub-folder holding ``args.yml`` (a run written into a named folder, as the multi-seed benchmark does).
+    """
+    name = os.path.basename(os.path.normpath(run_dir))
+    env_id = name.rsplit("_", 1)[0] if name.rsplit("_", 1)[-1].isdigit() else name
+    params_dirs = [os.path.join(run_dir, env_id), run_dir]
+    if not os.path.isfile(os.path.join(run_dir, env_id, "args.yml")):
+        found = sorted(glob.glob(os.path.join(glob.escape(run_dir), "*", "args.yml")))
+        if len(found) == 1:
+            params_dirs.insert(0, os.path.dirname(found[0]))
+            env_id = os.path.basename(os.path.dirname(found[0]))
+    args = config = {}
+    for folder in params_dirs:
+        if os.path.isfile(os.path.join(folder, "args.yml")):
+            args = _read_run_yaml(os.path.join(folder, "args.yml"))
+            if os.path.isfile(os.path.join(folder, "config.yml")):
+                config = _read_run_yaml(os.path.join(folder, "config.yml"))
+            break
+    else:
+        return env_id, {}, {}
+    return args.get("env", env_id), args, config
+
+
+_CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
+
+
+def normalization_file(model_path: str, env_id: str | None) -> str:
+    """Where ``train.py`` saves the observation-normalisation statistics that go with a model of a run.
+
+    ``best_model.zip``: ``best_model_vecnormalize.pkl`` beside it (the statistics of its step);
+    ``rl_model_<n>_steps.zip``: ``rl_model_vecnormalize_<n>_steps.pkl``; the final ``<env>.zip``:
+    ``<env>/vecnormalize.pkl`` (rl-baselines3-zoo's place); any other ``<name>.zip``:
+    ``<name>_vecnormalize.pkl`` beside it.
+    """
+    folder, name = os.path.split(model_path)
+    match = _CHECKPOINT.fullmatch(name)
+    if match:
+        return os.path.join(folder, f"rl_model_vecnormalize_{match.group(1)}_steps.pkl")
+    if env_id is not None and name == f"{env_id}.zip":
+        return os.path.join(folder, env_id, "vecnormalize.pkl")
+    return os.path.join(folder, f"{name[:-4] if name.endswith('.zip') else name}_vecnormalize.pkl")
+
+
 def resolve_agent(path: str, algo: str | None = None) -> dict:
-    """Where an agent spec's model is and which algorithm saved it.
+    """Where an agent spec's model is, which algorithm saved it, and the statistics it observes through.
 
     ``path`` is an SB3 ``.zip`` or a run folder ``logs/<algo>/<env>_<n>/`` (rl-baselines3-zoo's
     layout, as ``train.py`` writes it): there ``best_model.zip`` is preferred, else
     ``<env>.zip``; the algorithm is ``algo`` if given, else the ``algo`` of ``<env>/args.yml``,
     else the folder above the run folder, else read from the model file.
 
+    A model of a run trained with ``normalize: true`` observes through the normalisation
+    statistics saved with it (`normalization_file`); if they are missing, ``ValueError``: on raw
+    observations such an agent would be benchmarked wrongly. A model file outside a run uses
+    ``<name>_vecnormalize.pkl`` if it lies beside it.
+
     Returns ``{"model": file, "algo": name, "run_dir": folder or None, "env_id": id or None,
-    "env_kwargs": the run's env kwargs or None}``.
+    "env_kwargs": the run's env kwargs or None, "normalization": statistics file or None}``.
     """
-    info = {"model": None, "algo": algo, "run_dir": None, "env_id": None, "env_kwargs": None}
+    info = {"model": None, "algo": algo, "run_dir": None, "env_id": None, "env_kwargs": None, "normalization": None}
     if os.path.isdir(path):
         run_dir = os.path.normpath(path)
-        info["run_dir"] = run_dir
-        name = os.path.basename(run_dir)
-        env_id = name.rsplit("_", 1)[0] if name.rsplit("_", 1)[-1].isdigit() else name
-        args = {}
-        for candidate in (os.path.join(run_dir, env_id, "args.yml"), os.path.join(run_dir, "args.yml")):
-            if os.path.isfile(candidate):
-                try:
-                    loaded = read_zoo_yaml(candidate)
-                except Exception as exc:
-                    raise ValueError(f"{candidate} cannot be read: {exc}") from None
-                args = loaded if isinstance(loaded, dict) else {}
-                break
-        env_id = args.get("env", env_id)
-        info["env_id"] = env_id
-        info["env_kwargs"] = args.get("env_kwargs")
+        env_id, args, config = _run_files(run_dir)
         for model in ("best_model.zip", f"{env_id}.zip"):
             if os.path.isfile(os.path.join(run_dir, model)):
                 info["model"] = os.path.join(run_dir, model)
                 break
         else:
             raise ValueError(f"run folder {path} holds neither best_model.zip nor {env_id}.zip")
+    elif os.path.isfile(path):
+        info["model"] = path
+        run_dir = os.path.dirname(os.path.abspath(path))
+        env_id, args, config = _run_files(run_dir)
+        if not args:
+            run_dir = env_id = None
+    else:
+        raise ValueError(f"agent {path!r}: no such file or folder")
+    if run_dir is not None:
+        info.update(run_dir=run_dir, env_id=env_id, env_kwargs=args.get("env_kwargs"))
         if info["algo"] is None:
             parent = os.path.basename(os.path.dirname(os.path.abspath(run_dir))).lower()
             info["algo"] = args.get("algo") or (parent if parent in SB3_ALGOS else None)
-        if os.path.isfile(os.path.join(run_dir, env_id, "vecnormalize.pkl")):
-            warnings.warn(f"{path} has observation normalisation statistics (vecnormalize.pkl); they are not "
-                          "applied: the agent acts on raw observations", stacklevel=2)
-    elif os.path.isfile(path):
-        info["model"] = path
-    else:
-        raise ValueError(f"agent {path!r}: no such file or folder")
+    stats = normalization_file(info["model"], env_id)
+    if config.get("normalize") if run_dir is not None else False:
+        if not os.path.isfile(stats):
+            raise ValueError(f"{info['model']} was trained with normalize: true, but the normalisation statistics "
+                             f"saved with it ({stats}) are missing; on raw observations it would be benchmarked "
+                             "wrongly")
+        info["normalization"] = stats
+    elif run_dir is None and os.path.isfile(stats):
+        info["normalization"] = stats
     if info["algo"] is None:
         info["algo"] = detect_algorithm(info["model"])
     info["algo"] = str(info["algo"]).lower()
@@ -141,10 +200,12 @@ def resolve_agent(path: str, algo: str | None = None) -> dict:
 
 
 class SB3Agent(Controller):
-    """A trained Stable-Baselines3 agent, acting deterministically on the raw observations.
+    """A trained Stable-Baselines3 agent, acting deterministically.
 
-    ``act`` returns ``model.predict(obs, deterministic=True)``; no normalisation wrapper is
-    applied. ``path`` is a model ``.zip`` or a run folder (see `resolve_agent`).
+    ``act`` returns ``model.predict(obs, deterministic=True)``, on the raw observations, or on
+    the observations normalised with the statistics saved with the model when its run was
+    trained with ``normalize: true`` (see `resolve_agent`; they are fixed, as in SB3's
+    evaluation). ``path`` is a model ``.zip`` or a run folder.
     """
 
     def __init__(self, path: str, algo: str | None = None, name: str | None = None, device: str = "cpu"):
@@ -169,6 +230,16 @@ class SB3Agent(Controller):
         except Exception as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ValueError(f"{model_path} cannot be loaded as a {cls_name} model: {reason}") from None
+        self.normalization = None
+        if self.source["normalization"] is not None:
+            try:
+                with open(self.source["normalization"], "rb") as f:
+                    self.normalization = pickle.load(f)  # a VecNormalize without its env, as SB3 saves it
+                self.normalization.training = False
+                self.normalization.normalize_obs(np.zeros(self.model.observation_space.shape, dtype=np.float32))
+            except Exception as exc:
+                raise ValueError(f"normalisation statistics {self.source['normalization']} cannot be loaded "
+                                 f"(truncated or foreign?): {type(exc).__name__}: {exc}") from None
         self.name = name or path
 
     def prepare(self, env, seeds) -> None:
@@ -183,9 +254,12 @@ class SB3Agent(Controller):
                              f"the env takes {env.action_space.shape}")
 
     def act(self, obs, info):
+        if self.normalization is not None:
+            obs = self.normalization.normalize_obs(obs).astype(np.float32)
         action, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(action, dtype=np.float32).reshape(1)
 
     def details(self) -> dict:
         return {"algo": self.algo, "model": self.source["model"], "run_dir": self.source["run_dir"],
-                "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"]}
+                "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"],
+                "normalization": self.source["normalization"], "num_timesteps": int(self.model.num_timesteps)}
