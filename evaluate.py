@@ -1,11 +1,13 @@
 """Benchmark controllers on FluidRoll: every controller on the same seeded episodes.
 
-    python evaluate.py --env FluidRoll-v0 --controllers const:0.27 const:best paper-exp pd optimal \\
+    python evaluate.py --env FluidRoll-v0 --controllers const:0.27 const:best paper-exp pd best-plan \\
         agents/pretrained/ppo-FluidRoll-v0.zip logs/sac/FluidRoll-v0_1 --episodes 20 --seed 0 --out results/
     python evaluate.py --controllers pd const:0.2 --env-kwargs max_torque:0.3e-3
+    python evaluate.py --controllers pd examples/custom_controller.py:LeanAndHold my_package.mpc:MPC
 
-Episode j starts from env.reset(seed=seed + j). Prints a Markdown table (mean ± std return,
-distance, ratios to const:best and optimal, passes over the top, mean |T_m|) and writes
+Episode j starts from env.reset(seed=seed + j); the test episodes are seeds 0-99. Prints a
+Markdown table (mean ± std return, distance, ratios to const:best and best-plan, the normalised
+score, passes over the top, mean |T_m|) and writes
 results.json, results.csv, episodes.csv, table.md and the figures into --out. The work is
 done by fluidroll_env.studies.evaluation; the controller specs are those of
 fluidroll_env.control.make_controller.
@@ -28,7 +30,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--controllers", nargs="+", default=["const:0.27", "const:best", "paper-exp", "pd"], metavar="SPEC",
         help="controllers to compare, each one of: " + "; ".join(CONTROLLER_KINDS)
-        + " (torques in mN·m; optimal's options set its search budget, e.g. optimal:population=64,iterations=5)",
+        + " (torques in mN·m; best-plan's options set its search budget and restarts, e.g. "
+        "best-plan:population=64,iterations=5,warm_starts=pd; <module>:<name> and <file>.py:<name> name a "
+        "Controller subclass, a factory or a callable obs -> action written anywhere)",
     )
     p.add_argument("--episodes", type=int, default=20, help="episodes per controller")
     p.add_argument("--seed", type=int, default=0,
@@ -52,7 +56,8 @@ def main(argv=None) -> int:
 
     args = parse_args(argv)
     # Warnings (an episode cut short, seeds outside the test range) as one line each, not a source listing.
-    warnings.formatwarning = lambda message, category, *rest, **kw: f"evaluate.py: warning: {message}\n"
+    previous, warnings.formatwarning = warnings.formatwarning, (
+        lambda message, category, *rest, **kw: f"evaluate.py: warning: {message}\n")
     try:
         check_output_folder(args.out)  # before the episodes, not after them
         results = evaluate(
@@ -70,6 +75,8 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"evaluate.py: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        warnings.formatwarning = previous
     print(markdown_table(results), end="")
     print(f"Results written to {args.out}", file=sys.stderr)
     return 0

@@ -37,7 +37,7 @@ sys.path.insert(0, ROOT)
 import evaluate as evaluate_script  # noqa: E402
 
 ENV_ID = "FluidRoll-v0"
-TINY_OPTIMAL = "optimal:population=16,iterations=2,knots=5/10"
+TINY_PLAN = "best-plan:population=16,iterations=2,knots=5/10"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -85,11 +85,11 @@ def check_schema(results: dict, specs: list[str], episodes: int) -> None:
     assert set(results["metrics"]) == metric_keys
     for info in results["metrics"].values():
         assert set(info) == {"label", "unit", "description"}
-    assert set(results["references"]) == {"const:best", "optimal"}
+    assert set(results["references"]) == {"const:best", "best-plan"}
     assert [c["spec"] for c in results["controllers"]] == specs
     for c in results["controllers"]:
-        assert {"name", "spec", "kind", "details", "summary", "ratio_to_const_best", "ratio_to_optimal",
-                "seconds", "episodes"} <= set(c)
+        assert {"name", "spec", "kind", "details", "summary", "ratio_to_const_best", "ratio_to_best_plan",
+                "normalized_score", "seconds", "episodes"} <= set(c)
         assert set(c["summary"]) == metric_keys and set(c["episodes"]) == metric_keys
         for key in metric_keys:
             values = c["episodes"][key]
@@ -118,23 +118,24 @@ def manual_returns(seeds, action, **env_kwargs) -> list[float]:
 
 def test_every_controller_kind_through_the_script(agents, tmp_path, capsys):
     out = tmp_path / "results"
-    specs = ["zero", "const:0.27", "const:best", "paper-exp", "pd", TINY_OPTIMAL, agents["ppo"], agents["run"]]
+    specs = ["zero", "const:0.27", "const:best", "paper-exp", "pd", TINY_PLAN, agents["ppo"], agents["run"]]
     rc = evaluate_script.main(["--env", ENV_ID, "--controllers", *specs, "--episodes", "2", "--seed", "0",
                                "--out", str(out), "--no-progress"])
     assert rc == 0
     table = capsys.readouterr().out
-    assert table.startswith("| controller |") and "× const:best" in table and "× optimal" in table
+    assert table.startswith("| controller |") and "× const:best" in table and "× best plan" in table
     assert len([line for line in table.splitlines() if line.startswith("| ")]) == 2 + len(specs)  # header, rule
 
     results = json.loads((out / "results.json").read_text())
     check_schema(results, specs, 2)
     by_spec = {c["spec"]: c for c in results["controllers"]}
-    assert [by_spec[s]["kind"] for s in specs] == ["zero", "const", "const:best", "paper-exp", "pd", "optimal",
+    assert [by_spec[s]["kind"] for s in specs] == ["zero", "const", "const:best", "paper-exp", "pd", "best-plan",
                                                    "sb3", "sb3"]
-    assert by_spec["const:best"]["ratio_to_const_best"] == pytest.approx(1.0)
-    assert by_spec[TINY_OPTIMAL]["ratio_to_optimal"] == pytest.approx(1.0)
+    # The physics: feedback rolls farther than any constant torque, the paper's torque scores below const:best.
+    assert by_spec["pd"]["ratio_to_const_best"] > 1.2 and 0.5 < by_spec["pd"]["normalized_score"]
+    assert by_spec["const:0.27"]["normalized_score"] < -1 and by_spec["const:0.27"]["ratio_to_best_plan"] < 0.5
     assert results["references"]["const:best"]["source"] == "evaluated"
-    assert results["references"]["optimal"]["controller"] == TINY_OPTIMAL
+    assert results["references"]["best-plan"]["controller"] == TINY_PLAN
     assert by_spec[agents["ppo"]]["details"]["algo"] == "ppo"
     run = by_spec[agents["run"]]["details"]
     assert run["algo"] == "sac" and run["model"].endswith("best_model.zip")
@@ -161,8 +162,8 @@ def test_constant_torque_agrees_with_stepping_the_env_by_hand():
         assert c["episodes"]["return"] == pytest.approx(manual_returns([5, 6], torque / 0.4), abs=1e-12)
     # Without const:best among the controllers, its reference comes from the scan.
     assert results["references"]["const:best"]["source"] == "scan"
-    assert results["references"]["optimal"] is None
-    assert results["controllers"][0]["ratio_to_optimal"] is None
+    assert results["references"]["best-plan"] is None
+    assert results["controllers"][0]["ratio_to_best_plan"] is None
 
 
 def test_env_kwargs_reach_the_env(tmp_path, capsys):
@@ -201,30 +202,37 @@ def test_best_constant_torque_sits_just_below_the_jump():
     env.close()
 
 
-def test_optimal_beats_pd_beats_constant_on_one_episode():
+def test_best_plan_replays_and_its_searches_improve_on_their_warm_starts():
     env = gym.make(ENV_ID)
     returns = {}
-    for spec in ("const:0.27", "const:best", "pd", TINY_OPTIMAL):
+    for spec in ("const:0.27", "const:best", "pd", TINY_PLAN):
         ctrl = make_controller(spec, seed=3)
         ctrl.prepare(env, [7])
         returns[spec] = run_episode(env, ctrl, seed=7).episode_return
-        if spec == TINY_OPTIMAL:
-            # The plan replays exactly in the env, and its warm start is the pd sequence.
-            assert returns[spec] == pytest.approx(ctrl.plan_return, abs=1e-9)
-            assert ctrl.warm_start_return == pytest.approx(returns["pd"], abs=1e-9)
-            first_plan = ctrl.plan.copy()
-    assert returns[TINY_OPTIMAL] >= returns["pd"] > 1.2 * returns["const:best"] > returns["const:0.27"]
+        if spec == TINY_PLAN:
+            plan = ctrl
+    # The plan replays exactly in the env, and the pd warm start is what pd plays in the env.
+    assert returns[TINY_PLAN] == pytest.approx(plan.plan_return, abs=1e-9)
+    assert plan.restarts["pd"]["warm_start_return"] == pytest.approx(returns["pd"], abs=1e-9)
+    # The search works: from the episode's best constant torque and from a random sequence it gains
+    # far more than rounding (64 rollouts each).
+    assert plan.restarts["const:best"]["warm_start_return"] == pytest.approx(returns["const:best"], rel=0.02)
+    assert plan.restarts["const:best"]["planned_return"] > 1.05 * plan.restarts["const:best"]["warm_start_return"]
+    assert plan.restarts["random"]["planned_return"] > plan.restarts["random"]["warm_start_return"] + 1.0
+    assert returns["pd"] > 1.2 * returns["const:best"] > returns["const:0.27"]
+    details = plan.details()
+    assert details["warm_starts"] == ["pd", "const:best", "random"] and details["spread"]["max"] > 0
     # Deterministic given the seed, whether planned in a batch or alone at reset.
-    again = make_controller(TINY_OPTIMAL, seed=3)
+    again = make_controller(TINY_PLAN, seed=3)
     run_episode(env, again, seed=7)
-    np.testing.assert_array_equal(again.plan, first_plan)
+    np.testing.assert_array_equal(again.plan, plan.plan)
     env.close()
 
 
 def test_plans_replay_exactly_under_domain_randomisation():
     # Each episode's own randomised physics travels with its start state into the planner.
     env = gym.make("FluidRollRandom-v0")
-    ctrl = make_controller(TINY_OPTIMAL)
+    ctrl = make_controller(TINY_PLAN)
     ctrl.prepare(env, [0, 1])
     for s in (0, 1):
         got = run_episode(env, ctrl, seed=s).episode_return
@@ -305,13 +313,18 @@ def test_bad_specs_raise_clear_errors(spec, message):
 
 def test_specs_build_the_documented_controllers(tmp_path):
     kinds = {"zero": ZeroTorque, "const:0.27": ConstantTorque, "const:best": BestConstantTorque,
-             "paper-exp": PaperExponential, "pd": PDController, "optimal": TrajectoryOptimizer}
+             "paper-exp": PaperExponential, "pd": PDController, "best-plan": TrajectoryOptimizer,
+             "optimal": TrajectoryOptimizer}
     for spec, cls in kinds.items():
         assert type(make_controller(spec)) is cls
     pd = make_controller("pd:target=-1.4,kp=3,kd=0.2")
     assert (pd.overrides["target"], pd.kp, pd.kd) == (-1.4, 3e-3, pytest.approx(0.2e-3))
-    opt = make_controller("optimal:population=8,iterations=1,knots=4/8,seed=9")
+    opt = make_controller("optimal:population=8,iterations=1,knots=4/8,seed=9,warm_starts=pd/zero")
     assert (opt.population, opt.iterations, opt.knots, opt.seed, len(opt.sigmas)) == (8, 1, (4, 8), 9, 2)
+    assert opt.restart_names == ("pd", "zero") and make_controller("best-plan").restart_names == (
+        "pd", "const:best", "random")
+    with pytest.raises(ValueError, match="warm_starts"):
+        make_controller("best-plan:warm_starts=pd/guess")
     notzip = tmp_path / "model.zip"
     notzip.write_text("not a model")
     with pytest.raises(ValueError, match="not a Stable-Baselines3 model"):

@@ -5,14 +5,17 @@ optimiser on the model itself, and trained Stable-Baselines3 agents.
   `PaperExponential`);
 * `pd`: the classical feedback baseline (`PDController`);
 * `planning`: batched rollouts on clones of the env's core, and `BestConstantTorque`;
-* `optimizer`: `TrajectoryOptimizer`, the best plan found per episode;
+* `optimizer`: `TrajectoryOptimizer` (``best-plan``), the best plan found per episode, a lower bound on
+  the optimum;
 * `agents`: SB3 model files and run folders (`SB3Agent`);
 * `specs`: the spec strings of ``evaluate.py`` (`make_controller`);
+* `external`: controllers written outside the package (`as_controller`, `load_controller`);
 * `rollout`: running a controller through an episode (`run_episode`, `Trajectory`).
 """
 
 from .agents import SB3_ALGOS, SB3Agent, detect_algorithm, resolve_agent
 from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
+from .external import PolicyController, as_controller, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import (
@@ -34,4 +37,5 @@ __all__ = [
     "TrajectoryOptimizer", "SB3Agent", "ConstantScan", "make_controller", "CONTROLLER_KINDS", "SB3_ALGOS",
     "best_constant_torque", "episode_starts", "episode_horizon", "rollout_returns", "closed_loop_actions",
     "as_float32_actions", "core_of", "detect_algorithm", "resolve_agent", "run_episode", "Trajectory",
+    "as_controller", "load_controller", "PolicyController",
 ]

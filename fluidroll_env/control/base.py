@@ -5,7 +5,7 @@ torque as a fraction of the env's ``max_torque``). ``reset(env)`` is called at t
 every episode with the environment, so a controller can read ``dt`` and ``max_torque``.
 ``prepare(env, seeds)`` is called once before a set of seeded episodes (episode j starts
 from ``env.reset(seed=seeds[j])``); controllers that tune themselves on those episodes
-(``const:best``) or plan them (``optimal``) do it there.
+(``const:best``) or plan them (``best-plan``) do it there.
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""``optimal``: the best torque sequence found for each episode by optimising on the model itself."""
+"""``best-plan``: the best torque sequence found for each episode by optimising on the model itself.
+
+It is a lower bound on the best any controller can do on an episode (the search may miss better
+sequences), never the optimum itself; the spec ``optimal`` is an older name of the same controller.
+"""
 
 from __future__ import annotations
 
@@ -12,9 +16,22 @@ from ..physics.simulator import Snapshot
 from ..util.progress import progress_bar
 from .base import Controller
 from .pd import PDController
-from .planning import as_float32_actions, closed_loop_actions, core_of, episode_starts, horizon_from, rollout_returns
+from .planning import (
+    as_float32_actions,
+    best_constant_torque_from,
+    closed_loop_actions,
+    core_of,
+    episode_starts,
+    horizon_from,
+    rollout_returns,
+)
 
-__all__ = ["TrajectoryOptimizer"]
+__all__ = ["TrajectoryOptimizer", "WARM_STARTS"]
+
+WARM_STARTS = ("pd", "const:best", "random")
+"""The default restarts of `TrajectoryOptimizer`, one search from each warm start."""
+RANDOM_WARM_START_KNOTS = 10
+"""Values of the piecewise-linear random warm start over the episode."""
 
 
 def _setting_key(env) -> bytes:
@@ -39,35 +56,43 @@ def _interpolation_matrix(knots: int, horizon: int) -> np.ndarray:
 
 
 class TrajectoryOptimizer(Controller):
-    """``optimal``: the best torque sequence found for each episode by optimising on the model itself.
+    """``best-plan``: the best torque sequence found for each episode by optimising on the model itself.
 
     It plans the whole episode from the env's exact start state (in `prepare`, or at `reset`
-    for an episode it was not prepared for), then plays the plan open loop. The plan is an
-    estimate (from below) of the best any controller can do on that episode, the yardstick
-    other controllers are divided by.
+    for an episode it was not prepared for), then plays the plan open loop. The plan is the
+    best sequence a search found: a **lower bound** on the best any controller can do on that
+    episode, not the optimum (a better sequence may exist that the search missed). To make
+    the bound tighter and to show how much it depends on where the search starts, it restarts
+    from several warm starts and keeps, per episode, the best plan of all of them; `details`
+    reports every restart's result (the spread).
 
-    Method: the cross-entropy method over residuals added to a warm start, in stages of
-    increasing resolution. The warm start is the sequence of the `PDController` (run on a copy
-    of the simulator), so the result is never worse than ``pd``. Stage i perturbs the best
-    sequence so far by a piecewise-linear residual through ``knots[i]`` evenly spaced values
-    (``knots`` ≥ horizon: every step free), drawn from a diagonal Gaussian of initial spread
-    ``sigmas[i]`` (in action units); each of ``iterations`` rounds samples ``population``
-    residuals (the first is the current mean), clips the actions to [-1, 1], rolls all of them
-    out together in the batched simulator, and moves the mean and spread towards the best
-    ``elite_fraction`` (smoothing ``smoothing``). The best sequence ever evaluated is kept.
-    Candidates are rounded to float32, so the plan replays exactly in the env.
+    Warm starts (``warm_starts``, default `WARM_STARTS`): ``"pd"``, the sequence the
+    `PDController` plays (run on a copy of the simulator); ``"const:best"``, the constant torque
+    that rolls farthest on that episode alone; ``"random"``, a piecewise-linear sequence
+    through 10 evenly spaced values drawn uniformly in [-1, 1]; ``"zero"``; or any `Controller`.
 
-    The random numbers come from ``seed`` and the start state, so a plan depends only on the
-    episode and the seed. `prepare` plans all the episodes of an evaluation in one batch (the
-    kernel then uses every core); `reset` plans an episode it has not seen alone, with the same
-    result. With the defaults (4 stages × 30 rounds × 256 candidates, 30 720 rollouts of the
-    episode) that takes about 4–6 s per episode on two cores.
+    Method of each restart: the cross-entropy method over residuals added to the warm start,
+    in stages of increasing resolution. Stage i perturbs the best sequence so far by a
+    piecewise-linear residual through ``knots[i]`` evenly spaced values (``knots`` ≥ horizon:
+    every step free), drawn from a diagonal Gaussian of initial spread ``sigmas[i]`` (in action
+    units); each of ``iterations`` rounds samples ``population`` residuals (the first is the
+    current mean), clips the actions to [-1, 1], rolls all of them out together in the
+    batched simulator, and moves the mean and spread towards the best ``elite_fraction``
+    (smoothing ``smoothing``). The best sequence ever evaluated is kept, so a restart never
+    ends below its own warm start. Candidates are rounded to float32, so the plan replays
+    exactly in the env.
 
-    How good it is, on seeds 0–19 of the default env: 7.941 m against ``pd``'s 7.873 m
-    (+0.9 %). Doubling the population or the rounds, or adding a stage with every step free,
-    adds under 0.01 %; a finite-difference gradient from its plans under 0.005 % (the optimum
-    sits next to the cliff where the core tips over the top); searches from zero or from full
-    torque, even with 8× the population, end 0.2–0.3 % lower than the ``pd`` warm start.
+    The random numbers come from ``seed``, the start state and the restart, so a plan depends
+    only on the episode and the seed. `prepare` plans all the episodes of an evaluation in one
+    batch (the kernel then uses every core); `reset` plans an episode it has not seen alone,
+    with the same result. With the defaults (per restart 4 stages × 30 rounds × 256
+    candidates, 30 720 rollouts of the episode) a restart takes about 4–10 s per 4 s episode
+    on two cores.
+
+    What it found on seeds 0–19 of the default env, from ``pd`` alone: 7.941 m against ``pd``'s
+    7.873 m (+0.9 %); doubling the population or the rounds, or adding a stage with every step
+    free, added under 0.01 %; searches from zero or from full torque ended 0.2–0.3 % lower than
+    from ``pd``. The optimum lies next to the cliff where the core tips over the top.
 
     Args:
         population: candidates per round.
@@ -77,24 +102,31 @@ class TrajectoryOptimizer(Controller):
         elite_fraction: share of each round that moves the distribution.
         smoothing: weight of the new elite statistics in the update (0–1].
         seed: random seed.
-        warm_start: the controller whose sequence seeds the search (``"pd"``, the default, is
-            `PDController()`); None starts from zero torque.
+        warm_starts: the restarts: names of `WARM_STARTS` (and ``"zero"``) or controllers.
         progress: show a progress bar over the rounds.
     """
 
-    name = "optimal"
+    name = "best-plan"
 
     def __init__(self, population: int = 256, iterations: int = 30, knots=(10, 20, 40, 100),
                  sigmas=(0.3, 0.15, 0.1, 0.05), elite_fraction: float = 0.1, smoothing: float = 0.7, seed: int = 0,
-                 warm_start: Controller | None | str = "pd", progress: bool = False):
+                 warm_starts=WARM_STARTS, progress: bool = False):
         super().__init__()
         knots, sigmas = tuple(int(k) for k in knots), tuple(float(s) for s in sigmas)
         if len(knots) != len(sigmas) or not knots:
-            raise ValueError(f"optimal: knots {knots} and sigmas {sigmas} must be non-empty and of equal length")
+            raise ValueError(f"best-plan: knots {knots} and sigmas {sigmas} must be non-empty and of equal length")
         if population < 2 or iterations < 0 or min(knots) < 1 or min(sigmas) <= 0:
-            raise ValueError("optimal: population must be ≥ 2, iterations ≥ 0, knots ≥ 1 and sigmas > 0")
+            raise ValueError("best-plan: population must be ≥ 2, iterations ≥ 0, knots ≥ 1 and sigmas > 0")
         if not (0 < elite_fraction <= 1 and 0 < smoothing <= 1):
-            raise ValueError("optimal: elite_fraction and smoothing must lie in (0, 1]")
+            raise ValueError("best-plan: elite_fraction and smoothing must lie in (0, 1]")
+        if isinstance(warm_starts, (str, Controller)):
+            warm_starts = (warm_starts,)
+        warm_starts = tuple(warm_starts)
+        names = [w if isinstance(w, str) else w.name for w in warm_starts]
+        bad = [w for w in warm_starts if isinstance(w, str) and w not in (*WARM_STARTS, "zero")]
+        if not warm_starts or bad or len(set(names)) != len(names):
+            raise ValueError(f"best-plan: warm_starts must be distinct names among {', '.join((*WARM_STARTS, 'zero'))} "
+                             f"or controllers, got {names}")
         self.population = int(population)
         self.iterations = int(iterations)
         self.knots = knots
@@ -102,11 +134,12 @@ class TrajectoryOptimizer(Controller):
         self.elite_fraction = float(elite_fraction)
         self.smoothing = float(smoothing)
         self.seed = int(seed)
-        self.warm_start = PDController() if warm_start == "pd" else warm_start
+        self.warm_starts = warm_starts
+        self.restart_names = tuple(names)
         self.progress = progress
         self.plan = np.zeros(0)
         self.plan_return = math.nan
-        self.warm_start_return = math.nan
+        self.restarts: dict[str, dict] = {}
         self.history: list[dict] = []
         self._plans: dict[bytes, tuple] = {}
         self._k = 0
@@ -127,20 +160,22 @@ class TrajectoryOptimizer(Controller):
         if key not in self._plans:
             t0 = time.perf_counter()
             self._plans[key] = (*self.optimize_batch(env, start)[0], time.perf_counter() - t0)
-        self.plan, self.plan_return, self.warm_start_return, seconds = self._plans[key]
-        self.history.append({"planned_return": self.plan_return, "warm_start_return": self.warm_start_return,
-                             "seconds": seconds})
+        self.plan, self.plan_return, self.restarts, seconds = self._plans[key]
+        best = max(self.restarts, key=lambda name: self.restarts[name]["planned_return"])
+        self.history.append({"planned_return": self.plan_return, "best_restart": best, "seconds": seconds,
+                             "restarts": {k: dict(v) for k, v in self.restarts.items()}})
         self._k = 0
 
-    def optimize(self, env, start: Snapshot) -> tuple[np.ndarray, float, float]:
-        """Plan from ``start`` (one row): returns (actions (horizon,), their return, the warm start's return)."""
+    def optimize(self, env, start: Snapshot) -> tuple[np.ndarray, float, dict]:
+        """Plan from ``start`` (one row): returns (actions (horizon,), their return, each restart's results)."""
         return self.optimize_batch(env, start.take([0]))[0]
 
-    def optimize_batch(self, env, starts: Snapshot) -> list[tuple[np.ndarray, float, float]]:
+    def optimize_batch(self, env, starts: Snapshot) -> list[tuple[np.ndarray, float, dict]]:
         """Plan from each row of ``starts``; all episodes' candidates are stepped in one batch.
 
-        Each episode's plan is the same as if it were planned alone (its own random stream,
-        independent rows), only faster. Returns one (actions, return, warm-start return) per row.
+        Each episode's plan is the same as if it were planned alone (its own random streams,
+        independent rows), only faster. Returns per row (the best plan's actions, its return,
+        ``{restart: {"planned_return", "warm_start_return"}}``).
         """
         n_ep = len(starts)
         horizons = {horizon_from(env, starts.take([j])) for j in range(n_ep)}
@@ -148,47 +183,78 @@ class TrajectoryOptimizer(Controller):
             return [self.optimize_batch(env, starts.take([j]))[0] for j in range(n_ep)]
         horizon = horizons.pop()
         if horizon == 0:
-            return [(np.zeros(0), 0.0, 0.0)] * n_ep
+            return [(np.zeros(0), 0.0, {n: {"planned_return": 0.0, "warm_start_return": 0.0}
+                                        for n in self.restart_names})] * n_ep
         best = np.zeros((n_ep, horizon))
-        best_r = np.zeros(n_ep)
-        for j in range(n_ep):
-            if self.warm_start is None:
-                best_r[j] = rollout_returns(env, starts.take([j]), best[j : j + 1], horizon)[0]
-            else:
-                best[j], best_r[j] = closed_loop_actions(env, self.warm_start, starts.take([j]), horizon)
+        best_r = np.full(n_ep, -np.inf)
+        restarts = [{} for _ in range(n_ep)]
+        bar = progress_bar(len(self.warm_starts) * len(self.knots) * self.iterations,
+                           f"best-plan: planning {n_ep} episode{'s' if n_ep > 1 else ''}", self.progress, leave=False)
+        try:
+            for warm, name in zip(self.warm_starts, self.restart_names):
+                plans, returns, warm_r = self._search(env, starts, horizon, warm, name, bar)
+                for j in range(n_ep):
+                    restarts[j][name] = {"planned_return": float(returns[j]), "warm_start_return": float(warm_r[j])}
+                    if returns[j] > best_r[j]:
+                        best_r[j], best[j] = returns[j], plans[j]
+        finally:
+            bar.close()
+        return [(best[j].copy(), float(best_r[j]), restarts[j]) for j in range(n_ep)]
+
+    def _warm_start(self, env, starts: Snapshot, horizon: int, warm, rngs) -> tuple[np.ndarray, np.ndarray]:
+        """(n_ep, horizon) warm-start actions (float32 values) and their returns."""
+        n_ep = len(starts)
+        actions = np.zeros((n_ep, horizon))
+        if warm == "const:best":
+            for j in range(n_ep):
+                scan = best_constant_torque_from(env, starts.take([j]))
+                actions[j] = scan.torque / core_of(env).settings.max_torque
+        elif warm == "random":
+            m = _interpolation_matrix(RANDOM_WARM_START_KNOTS, horizon)
+            for j in range(n_ep):
+                actions[j] = m @ rngs[j].uniform(-1.0, 1.0, m.shape[1])
+        elif warm != "zero":
+            controller = PDController() if warm == "pd" else warm
+            returns = np.zeros(n_ep)
+            for j in range(n_ep):
+                actions[j], returns[j] = closed_loop_actions(env, controller, starts.take([j]), horizon)
+            return actions, returns
+        actions = as_float32_actions(actions)
+        return actions, rollout_returns(env, starts, actions, horizon)
+
+    def _search(self, env, starts: Snapshot, horizon: int, warm, name: str, bar):
+        """One restart for every row of ``starts``: (plans (n_ep, horizon), their returns, warm-start returns)."""
+        n_ep = len(starts)
+        rngs = [np.random.default_rng([self.seed, zlib.crc32(starts.key(j)), zlib.crc32(name.encode())])
+                for j in range(n_ep)]
+        best, best_r = self._warm_start(env, starts, horizon, warm, rngs)
         warm_r = best_r.copy()
-        rngs = [np.random.default_rng([self.seed, zlib.crc32(starts.key(j))]) for j in range(n_ep)]
         pop = self.population
         n_elite = max(2, int(round(pop * self.elite_fraction)))
         clone = core_of(env).clone(n_ep * pop)
         rows = starts.take(np.repeat(np.arange(n_ep), pop))
-        bar = progress_bar(len(self.knots) * self.iterations,
-                           f"optimal: planning {n_ep} episode{'s' if n_ep > 1 else ''}", self.progress, leave=False)
-        try:
-            for knots, sigma in zip(self.knots, self.sigmas):
-                m = _interpolation_matrix(knots, horizon)
-                base = best.copy()
-                mean = np.zeros((n_ep, m.shape[1]))
-                spread = np.full((n_ep, m.shape[1]), sigma)
-                for _ in range(self.iterations):
-                    z = np.stack([rng.standard_normal((pop, m.shape[1])) for rng in rngs])
-                    z = mean[:, None, :] + spread[:, None, :] * z
-                    z[:, 0] = mean
-                    candidates = as_float32_actions(base[:, None, :] + z @ m.T)
-                    returns = rollout_returns(env, rows, candidates.reshape(n_ep * pop, horizon), horizon, core=clone)
-                    returns = returns.reshape(n_ep, pop)
-                    for j in range(n_ep):
-                        i = int(np.argmax(returns[j]))
-                        if returns[j, i] > best_r[j]:
-                            best_r[j], best[j] = returns[j, i], candidates[j, i]
-                        elite = z[j, np.argsort(-returns[j], kind="stable")[:n_elite]]
-                        mean[j] = (1 - self.smoothing) * mean[j] + self.smoothing * elite.mean(axis=0)
-                        spread[j] = (1 - self.smoothing) * spread[j] + self.smoothing * elite.std(axis=0) + 1e-4 * sigma
-                    bar.update(1)
-                    bar.set_postfix_str(f"mean return {best_r.mean():.4f}")
-        finally:
-            bar.close()
-        return [(best[j].copy(), float(best_r[j]), float(warm_r[j])) for j in range(n_ep)]
+        for knots, sigma in zip(self.knots, self.sigmas):
+            m = _interpolation_matrix(knots, horizon)
+            base = best.copy()
+            mean = np.zeros((n_ep, m.shape[1]))
+            spread = np.full((n_ep, m.shape[1]), sigma)
+            for _ in range(self.iterations):
+                z = np.stack([rng.standard_normal((pop, m.shape[1])) for rng in rngs])
+                z = mean[:, None, :] + spread[:, None, :] * z
+                z[:, 0] = mean
+                candidates = as_float32_actions(base[:, None, :] + z @ m.T)
+                returns = rollout_returns(env, rows, candidates.reshape(n_ep * pop, horizon), horizon, core=clone)
+                returns = returns.reshape(n_ep, pop)
+                for j in range(n_ep):
+                    i = int(np.argmax(returns[j]))
+                    if returns[j, i] > best_r[j]:
+                        best_r[j], best[j] = returns[j, i], candidates[j, i]
+                    elite = z[j, np.argsort(-returns[j], kind="stable")[:n_elite]]
+                    mean[j] = (1 - self.smoothing) * mean[j] + self.smoothing * elite.mean(axis=0)
+                    spread[j] = (1 - self.smoothing) * spread[j] + self.smoothing * elite.std(axis=0) + 1e-4 * sigma
+                bar.update(1)
+                bar.set_postfix_str(f"{name}: mean return {best_r.mean():.4f}")
+        return best, best_r, warm_r
 
     def act(self, obs, info):
         """The plan's next action; after the planned horizon, the last one is held."""
@@ -199,11 +265,22 @@ class TrajectoryOptimizer(Controller):
         return np.array([a], dtype=np.float32)
 
     def details(self) -> dict:
+        """Settings, and per episode played: the best plan's return, each restart's, and their spread."""
         out = {"population": self.population, "iterations_per_stage": self.iterations, "knots": list(self.knots),
                "sigmas": list(self.sigmas), "elite_fraction": self.elite_fraction, "smoothing": self.smoothing,
-               "seed": self.seed, "warm_start": getattr(self.warm_start, "name", None)}
+               "seed": self.seed, "warm_starts": list(self.restart_names),
+               "bound": "lower bound on the best return of any controller (best plan found)"}
         if self.history:
             out["planned_returns"] = [h["planned_return"] for h in self.history]
-            out["warm_start_returns"] = [h["warm_start_return"] for h in self.history]
+            out["best_restart"] = [h["best_restart"] for h in self.history]
+            out["restarts"] = {name: {key: [h["restarts"][name][key] for h in self.history]
+                                      for key in ("planned_return", "warm_start_return")}
+                               for name in self.restart_names}
+            out["restart_mean_returns"] = {name: float(np.mean(v["planned_return"]))
+                                           for name, v in out["restarts"].items()}
+            per_episode = np.array([[h["restarts"][n]["planned_return"] for n in self.restart_names]
+                                    for h in self.history])
+            out["spread"] = {"mean": float(np.mean(per_episode.max(axis=1) - per_episode.min(axis=1))),
+                             "max": float(np.max(per_episode.max(axis=1) - per_episode.min(axis=1)))}
             out["planning_seconds"] = [h["seconds"] for h in self.history]
         return out

@@ -21,7 +21,7 @@ from .base import ConstantTorque, Controller
 
 __all__ = [
     "core_of", "episode_starts", "episode_horizon", "horizon_from", "as_float32_actions", "rollout_returns",
-    "closed_loop_actions", "ConstantScan", "best_constant_torque", "BestConstantTorque",
+    "closed_loop_actions", "ConstantScan", "best_constant_torque", "best_constant_torque_from", "BestConstantTorque",
 ]
 
 
@@ -132,9 +132,18 @@ class ConstantScan:
     seconds: float = 0.0
 
 
-def best_constant_torque(env, seeds, *, coarse_points: int = 81, refine_points: int = 21, levels: int = 5,
-                         beam: int = 3, low: float | None = None, high: float | None = None) -> ConstantScan:
+def best_constant_torque(env, seeds, **scan_options) -> ConstantScan:
     """The constant motor torque with the largest mean return over the episodes ``seeds``.
+
+    The scan of `best_constant_torque_from` over the start states of ``env.reset(seed=s)``.
+    """
+    return best_constant_torque_from(env, episode_starts(env, seeds), **scan_options)
+
+
+def best_constant_torque_from(env, starts: Snapshot, *, coarse_points: int = 81, refine_points: int = 21,
+                              levels: int = 5, beam: int = 3, low: float | None = None,
+                              high: float | None = None) -> ConstantScan:
+    """The constant motor torque with the largest mean return over the episodes starting at ``starts``.
 
     A grid of ``coarse_points`` torques over [low, high] (default [0, max_torque]) is refined
     ``levels`` times: around each of the ``beam`` best torques so far a grid of
@@ -151,7 +160,6 @@ def best_constant_torque(env, seeds, *, coarse_points: int = 81, refine_points: 
     high = max_torque if high is None else float(high)
     if not (-max_torque <= low < high <= max_torque):
         raise ValueError(f"scan range [{low}, {high}] N·m must lie within ±max_torque = {max_torque} N·m")
-    starts = episode_starts(env, seeds)
     n_ep = len(starts)
     horizon = horizon_from(env, starts)
     tried: dict[float, float] = {}

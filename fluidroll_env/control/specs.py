@@ -6,10 +6,14 @@
 ``const:best``         the constant torque that rolls farthest on the episodes (`BestConstantTorque`)
 ``paper-exp``          the paper's T_m = 0.3 e^(−t/4) mN·m (`PaperExponential`)
 ``pd[:k=v,...]``       feedback on the core's absolute angle, the task's outer loop (`PDController`)
-``optimal[:k=v,...]``  cross-entropy trajectory optimisation on the model (`TrajectoryOptimizer`)
+``best-plan[:k=v,..]`` the best plan found by trajectory optimisation on the model, restarted
+                       from several warm starts: a lower bound on the optimum (`TrajectoryOptimizer`)
+``optimal[:k=v,...]``  the same as ``best-plan`` (its older name)
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
 ``<run folder>``       a run of ``train.py`` (zoo layout): its ``best_model.zip``
+``<module>:<name>``    a controller written anywhere: a `Controller` subclass or instance, a factory,
+``<file>.py:<name>``   or a callable ``policy(obs) -> action`` (`fluidroll_env.control.external`)
 =====================  ===========================================================
 """
 
@@ -20,6 +24,7 @@ import os
 from ..envs.registry import TASKS
 from .agents import SB3_ALGOS, SB3Agent
 from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
+from .external import is_external_spec, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import BestConstantTorque
@@ -33,8 +38,9 @@ PD_GAINS = tuple(dict.fromkeys(name for task in TASKS.values() for name in task.
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
     f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]",
-    "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..]", "<model>.zip", "<algo>:<model>.zip",
-    "<run folder>",
+    "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random]",
+    "optimal (= best-plan)", "<model>.zip", "<algo>:<model>.zip",
+    "<run folder>", "<module>:<name>", "<file>.py:<name>",
 )
 """The spec forms `make_controller` accepts."""
 
@@ -66,8 +72,8 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
     """The controller a spec string names (see the module docstring and `CONTROLLER_KINDS`).
 
     Args:
-        spec: e.g. ``"const:0.27"``, ``"pd"``, ``"optimal:population=64"``, ``"ppo:agent.zip"``.
-        seed: random seed of controllers that draw numbers (``optimal``).
+        spec: e.g. ``"const:0.27"``, ``"pd"``, ``"best-plan:population=64"``, ``"ppo:agent.zip"``.
+        seed: random seed of controllers that draw numbers (``best-plan``).
         progress: let controllers that take long show a progress bar.
         device: torch device of SB3 agents.
 
@@ -98,9 +104,10 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
-    if kind == "optimal":
+    if kind in ("best-plan", "optimal"):
         opts = _options(spec, arg, {"population": int, "iterations": int, "knots": _ints, "sigmas": _floats,
-                                    "elite_fraction": float, "smoothing": float, "seed": int})
+                                    "elite_fraction": float, "smoothing": float, "seed": int,
+                                    "warm_starts": lambda text: tuple(text.split("/"))})
         if "knots" in opts and "sigmas" not in opts:
             default = TrajectoryOptimizer().sigmas
             opts["sigmas"] = tuple(default[min(i, len(default) - 1)] for i in range(len(opts["knots"])))
@@ -110,6 +117,8 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         return ctrl
     if sep and kind.lower() in SB3_ALGOS and arg:
         return SB3Agent(arg, algo=kind.lower(), name=spec, device=device)
+    if is_external_spec(spec):
+        return load_controller(spec)
     if spec.endswith(".zip") or os.path.isdir(spec) or os.sep in spec or "/" in spec:
         return SB3Agent(spec, name=spec, device=device)
     raise ValueError(f"unknown controller {spec!r}; valid kinds: {', '.join(CONTROLLER_KINDS)}")

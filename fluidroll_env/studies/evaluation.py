@@ -15,24 +15,26 @@ metrics, and writes into ``out``:
 
 Every file is written atomically (temporary file in the same folder, then ``os.replace``).
 
-``results.json`` (``"schema": "fluidroll-evaluation/1"``)::
+``results.json`` (``"schema": "fluidroll-evaluation/2"``)::
 
     {
-      "schema": "fluidroll-evaluation/1",
+      "schema": "fluidroll-evaluation/2",
       "env_id": "FluidRoll-v0", "env_kwargs": {...}, "task": "distance",
       "episodes": 20, "seed": 0, "seeds": [0, 1, ...],          # episode j: env.reset(seed=seeds[j])
       "plot_episode": 0,                                       # index of the plotted episode
       "metrics": {"return": {"label": ..., "unit": ..., "description": ...}, ...},
       "references": {                                          # what the ratios divide by
         "const:best": {"mean_return": ..., "torque_mNm": ..., "source": "evaluated" | "scan"} | null,
-        "optimal": {"mean_return": ..., "source": "evaluated", "controller": name} | null
+        "best-plan": {"mean_return": ..., "source": "evaluated", "controller": name} | null
       },
       "controllers": [
-        {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "optimal" | "sb3",
+        {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "best-plan" | "sb3"
+                 | <the class name of any other controller>,
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
          "ratio_to_const_best": float | null,                   # mean return / reference mean return (> 0)
-         "ratio_to_optimal": float | null,
+         "ratio_to_best_plan": float | null,
+         "normalized_score": float | null,                      # 0 = const:best, 1 = best-plan (mean returns)
          "seconds": {"prepare": ..., "episodes": ..., "per_episode": ...},
          "episodes": {<metric>: [one value per episode]}}
       ],
@@ -65,9 +67,11 @@ from ..control import (
     Controller,
     PaperExponential,
     PDController,
+    PolicyController,
     SB3Agent,
     TrajectoryOptimizer,
     ZeroTorque,
+    as_controller,
     best_constant_torque,
     make_controller,
     resolve_agent,
@@ -81,9 +85,10 @@ from .report import finite, jsonable, markdown_table, write_outputs
 __all__ = [
     "SCHEMA", "Metric", "COMMON_METRICS", "metrics_for", "evaluate", "evaluate_controller",
     "markdown_table", "write_outputs", "benchmark_run", "parse_env_kwargs", "ControllerRun", "SeedRangeWarning",
+    "normalized_score",
 ]
 
-SCHEMA = "fluidroll-evaluation/1"
+SCHEMA = "fluidroll-evaluation/2"
 
 
 class SeedRangeWarning(UserWarning):
@@ -105,8 +110,8 @@ def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
 
 def _kind(controller: Controller) -> str:
     for cls, kind in ((BestConstantTorque, "const:best"), (ConstantTorque, "const"), (ZeroTorque, "zero"),
-                      (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "optimal"),
-                      (SB3Agent, "sb3")):
+                      (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "best-plan"),
+                      (SB3Agent, "sb3"), (PolicyController, "policy")):
         if isinstance(controller, cls):
             return kind
     return type(controller).__name__
@@ -176,7 +181,7 @@ def _unique_names(controllers: list[Controller]) -> None:
             c.name = f"{c.name} #{n}"
 
 
-def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:0.27", "const:best", "pd"), *,
+def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence = ("const:0.27", "const:best", "pd"), *,
              episodes: int = 20, seed: int = 0, env_kwargs: dict | None = None, out: str | None = None,
              progress: bool = True, plots: bool = True, plot_episode: int = 0, device: str = "cpu",
              reference_scan: bool = True) -> dict:
@@ -184,7 +189,9 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
 
     Args:
         env_id: a registered env id (``gym.make(env_id, **env_kwargs)``).
-        controllers: controller specs (`make_controller`); all are parsed before anything runs.
+        controllers: controller specs (`make_controller`) or objects: `Controller` instances or
+            subclasses, factories, or callables ``policy(obs) -> action`` (`as_controller`); all
+            are built before anything runs.
         episodes: number of episodes; episode j starts from ``env.reset(seed=seed + j)``.
         seed: seed of the first episode (and of the controllers that draw random numbers).
         env_kwargs: keyword arguments of the env.
@@ -210,8 +217,9 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
     if not controllers:
         raise ValueError("no controllers to evaluate")
     env_kwargs = dict(env_kwargs or {})
-    specs = list(controllers)
-    built = [make_controller(spec, seed=seed, progress=progress, device=device) for spec in specs]
+    built = [make_controller(c, seed=seed, progress=progress, device=device) if isinstance(c, str) else as_controller(c)
+             for c in controllers]
+    specs = [c if isinstance(c, str) else b.name for c, b in zip(controllers, built)]
     _unique_names(built)
     try:
         env = gym.make(env_id, **env_kwargs)
@@ -254,14 +262,14 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("const:
 
 
 def _references(env, runs: list[ControllerRun], seeds, scan: bool) -> dict:
-    refs: dict = {"const:best": None, "optimal": None}
+    refs: dict = {"const:best": None, "best-plan": None}
     for run in runs:
         mean = float(np.mean(run.episodes["return"]))
         if refs["const:best"] is None and isinstance(run.controller, BestConstantTorque):
             refs["const:best"] = {"mean_return": mean, "torque_mNm": run.controller.torque * 1e3,
                                   "source": "evaluated", "controller": run.controller.name}
-        if refs["optimal"] is None and isinstance(run.controller, TrajectoryOptimizer):
-            refs["optimal"] = {"mean_return": mean, "source": "evaluated", "controller": run.controller.name}
+        if refs["best-plan"] is None and isinstance(run.controller, TrajectoryOptimizer):
+            refs["best-plan"] = {"mean_return": mean, "source": "evaluated", "controller": run.controller.name}
     if refs["const:best"] is None and scan and hasattr(env.unwrapped, "core"):
         result = best_constant_torque(env, seeds)
         refs["const:best"] = {"mean_return": result.mean_return, "torque_mNm": result.torque * 1e3, "source": "scan"}
@@ -273,6 +281,17 @@ def _ratio(mean: float, ref: dict | None):
     if ref is None or not ref["mean_return"] > 0:
         return None
     return finite(mean / ref["mean_return"])
+
+
+def normalized_score(mean_return: float, references: dict):
+    """(mean return − const:best's) / (best-plan's − const:best's): 0 at ``const:best``, 1 at the best plan found.
+
+    None unless both references are there and the best plan beats ``const:best``.
+    """
+    low, high = references.get("const:best"), references.get("best-plan")
+    if low is None or high is None or not high["mean_return"] > low["mean_return"]:
+        return None
+    return finite((mean_return - low["mean_return"]) / (high["mean_return"] - low["mean_return"]))
 
 
 def _versions() -> dict:
@@ -300,7 +319,8 @@ def _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, 
             "details": run.controller.details(),
             "summary": {m.key: _summary(run.episodes[m.key]) for m in metrics},
             "ratio_to_const_best": _ratio(mean_return, references["const:best"]),
-            "ratio_to_optimal": _ratio(mean_return, references["optimal"]),
+            "ratio_to_best_plan": _ratio(mean_return, references["best-plan"]),
+            "normalized_score": normalized_score(mean_return, references),
             "seconds": {"prepare": run.prepare_seconds, "episodes": float(np.sum(run.episode_seconds)),
                         "per_episode": total / max(len(run.episode_seconds), 1)},
             "episodes": run.episodes,

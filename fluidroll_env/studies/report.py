@@ -54,8 +54,9 @@ def markdown_table(results: dict) -> str:
     """The results as a Markdown table: one row per controller.
 
     Columns: mean ± std return, then for the distance task the mean distance (m), the ratios
-    of the mean return to ``const:best`` and to ``optimal`` (– where that reference is
-    absent), the mean passes over the top per episode, the mean |T_m| (mN·m), and for other
+    of the mean return to ``const:best`` and to ``best-plan`` (– where that reference is
+    absent), the normalised score (0 = ``const:best``, 1 = ``best-plan``), the mean passes
+    over the top per episode, the mean |T_m| (mN·m), and for other
     tasks the mean of each of the task's own metrics.
     """
     metrics = results["metrics"]
@@ -64,7 +65,7 @@ def markdown_table(results: dict) -> str:
     head = ["controller", "return (mean ± std)"]
     if "distance_m" in metrics:
         head.append("distance (m)")
-    head += ["× const:best", "× optimal"]
+    head += ["× const:best", "× best plan", "score"]
     if "circulations" in metrics:
         head.append("circulations / episode")
     head.append("mean \\|T_m\\| (mN·m)")
@@ -77,7 +78,7 @@ def markdown_table(results: dict) -> str:
         row = [c["name"].replace("|", "\\|"), f"{_fmt(s['return']['mean'], 4)} ± {_fmt(s['return']['std'], 4)}"]
         if "distance_m" in metrics:
             row.append(_fmt(s["distance_m"]["mean"], 4))
-        row += [_fmt(c["ratio_to_const_best"]), _fmt(c["ratio_to_optimal"])]
+        row += [_fmt(c["ratio_to_const_best"]), _fmt(c["ratio_to_best_plan"]), _fmt(c["normalized_score"])]
         if "circulations" in metrics:
             row.append(_fmt(s["circulations"]["mean"], 2))
         row.append(_fmt(s["mean_abs_torque_mNm"]["mean"], 4))
@@ -89,6 +90,8 @@ def markdown_table(results: dict) -> str:
     notes = [f"{results['env_id']}, {results['episodes']} episodes, seeds {results['seeds'][0]}–{results['seeds'][-1]}"]
     if refs.get("const:best"):
         notes.append(f"const:best = {refs['const:best']['torque_mNm']:.6f} mN·m ({refs['const:best']['source']})")
+    if refs.get("best-plan"):
+        notes.append("best plan: the best torque sequence found per episode, a lower bound on the optimum")
     return "\n".join(lines) + "\n\n" + "; ".join(notes) + ".\n"
 
 
@@ -111,13 +114,13 @@ def write_outputs(results: dict, runs: Sequence | None, out: str, *, plots: bool
     header = ["controller", "spec", "kind", "episodes"]
     for k in keys:
         header += [f"{k}_mean", f"{k}_std"]
-    header += ["ratio_to_const_best", "ratio_to_optimal", "seconds_per_episode"]
+    header += ["ratio_to_const_best", "ratio_to_best_plan", "normalized_score", "seconds_per_episode"]
     rows = []
     for c in results["controllers"]:
         row = [c["name"], c["spec"], c["kind"], results["episodes"]]
         for k in keys:
             row += [c["summary"][k]["mean"], c["summary"][k]["std"]]
-        row += [c["ratio_to_const_best"], c["ratio_to_optimal"], c["seconds"]["per_episode"]]
+        row += [c["ratio_to_const_best"], c["ratio_to_best_plan"], c["normalized_score"], c["seconds"]["per_episode"]]
         rows.append(row)
     write_text(paths["results.csv"], _csv_text(header, rows))
     rows = [[c["name"], j, s, *(c["episodes"][k][j] for k in keys)]
@@ -206,7 +209,7 @@ def _returns_figure(results: dict):
     ax.bar(x, means, yerr=stds, capsize=4, color=_colors(len(cs)), edgecolor="0.2", lw=0.6)
     for xi, m in zip(x, means):
         ax.annotate(f"{m:.3f}", (xi, m), textcoords="offset points", xytext=(0, 4), ha="center", fontsize=8)
-    for key, style in (("const:best", "--"), ("optimal", ":")):
+    for key, style in (("const:best", "--"), ("best-plan", ":")):
         ref = results["references"].get(key)
         if ref:
             ax.axhline(ref["mean_return"], color="0.3", lw=0.9, ls=style, label=f"{key}: {ref['mean_return']:.3f}")
