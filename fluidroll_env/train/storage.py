@@ -122,8 +122,10 @@ class BudgetLock:
             self._conn.close()
 
 
-def make_storage(url: str, heartbeat_interval: int = HEARTBEAT_INTERVAL, grace_period: int = GRACE_PERIOD):
-    """Optuna's RDB storage at ``url``, with heartbeats; a trial whose worker died is failed and queued again."""
+def make_storage(url: str, heartbeat_interval: int = HEARTBEAT_INTERVAL, grace_period: int = GRACE_PERIOD,
+                 on_stale=requeue):
+    """Optuna's RDB storage at ``url``, with heartbeats; a trial whose worker died is failed, then passed to
+    ``on_stale(study, trial)`` (default: queued again with the same parameters; None: only failed)."""
     import optuna
 
     engine_kwargs = {"pool_pre_ping": True}
@@ -134,7 +136,7 @@ def make_storage(url: str, heartbeat_interval: int = HEARTBEAT_INTERVAL, grace_p
         try:
             return optuna.storages.RDBStorage(
                 url, engine_kwargs=engine_kwargs, heartbeat_interval=heartbeat_interval, grace_period=grace_period,
-                heartbeat_stale_trial_callback=requeue,
+                heartbeat_stale_trial_callback=on_stale,
             )
         except ModuleNotFoundError as exc:
             raise ValueError(f"storage {masked_url(url)} needs the module {exc.name!r}: "
