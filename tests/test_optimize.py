@@ -9,15 +9,10 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import glob
 import os
-import pwd
-import shutil
 import signal
-import socket
 import subprocess
 import sys
-import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -77,70 +72,6 @@ def states(study) -> dict:
 
 def check(proc: subprocess.CompletedProcess, code: int = 0) -> None:
     assert proc.returncode == code, f"exit {proc.returncode}, expected {code}\n{proc.stdout}\n{proc.stderr}"
-
-
-# -- PostgreSQL ---------------------------------------------------------------------------------------------------
-def _postgres_bin() -> str | None:
-    found = shutil.which("initdb")
-    if found:
-        return os.path.dirname(os.path.realpath(found))
-    candidates = sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"))
-    return os.path.dirname(candidates[-1]) if candidates else None
-
-
-@pytest.fixture(scope="session")
-def postgres_url():
-    """A PostgreSQL URL: ``FLUIDROLL_TEST_POSTGRES_URL``, or a throwaway server on loopback."""
-    url = os.environ.get("FLUIDROLL_TEST_POSTGRES_URL")
-    if url:
-        yield url
-        return
-    try:
-        import psycopg  # noqa: F401
-    except ImportError:
-        pytest.skip("no PostgreSQL driver: pip install -e '.[test]' installs psycopg")
-    bindir = _postgres_bin()
-    if bindir is None:
-        pytest.skip("no PostgreSQL server: set FLUIDROLL_TEST_POSTGRES_URL (.ci/run does) or install PostgreSQL "
-                    "(apt-get install postgresql) for a throwaway one")
-    as_user = []
-    folder = tempfile.mkdtemp(prefix="fluidroll-test-postgres.")
-    Path(folder, "password").write_text("fluidroll\n")
-    if os.geteuid() == 0:  # initdb and postgres refuse to run as root
-        try:
-            pg = pwd.getpwnam("postgres")
-        except KeyError:
-            shutil.rmtree(folder)
-            pytest.skip("running as root and there is no 'postgres' user to run a throwaway PostgreSQL server")
-        for path in (folder, os.path.join(folder, "password")):
-            os.chown(path, pg.pw_uid, pg.pw_gid)
-        as_user = ["runuser", "-u", "postgres", "--"]
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    data = os.path.join(folder, "data")
-    steps = [
-        [*as_user, f"{bindir}/initdb", "-D", data, "-U", "fluidroll", f"--pwfile={folder}/password",
-         "--auth=scram-sha-256"],
-        [*as_user, f"{bindir}/pg_ctl", "-D", data, "-l", f"{folder}/server.log", "-w", "-t", "60", "-o",
-         f"-c listen_addresses=127.0.0.1 -p {port} -k {folder}", "start"],
-        [f"{bindir}/createdb", "-h", "127.0.0.1", "-p", str(port), "-U", "fluidroll", "fluidroll"],
-    ]
-    started = False
-    try:
-        for i, cmd in enumerate(steps):
-            proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120,
-                                  env={**os.environ, "PGPASSWORD": "fluidroll"})
-            if proc.returncode != 0:
-                pytest.skip(f"a throwaway PostgreSQL server did not start ({os.path.basename(cmd[len(as_user)])}: "
-                            f"{(proc.stderr or proc.stdout).strip()[-300:]})")
-            started = started or i == 1
-        yield f"postgresql://fluidroll:fluidroll@127.0.0.1:{port}/fluidroll"
-    finally:
-        if started:
-            subprocess.run([*as_user, f"{bindir}/pg_ctl", "-D", data, "-m", "fast", "-w", "stop"], cwd=folder,
-                           capture_output=True, timeout=60)
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 # -- the pieces ---------------------------------------------------------------------------------------------------

@@ -8,7 +8,8 @@ sweeps use (a lock file beside an SQLite study, an advisory lock of the PostgreS
 two workers ever take the same cell. A finished cell is never done again: running the command
 again continues the grid. A cell whose worker stopped (Ctrl-C, SIGTERM) is marked FAIL at once,
 one whose worker died (killed, machine lost) once its heartbeat is `GRACE_PERIOD` s old; either
-way the next free worker restarts it. A cell that fails with an error twice stops the grid.
+way the next free worker restarts it (a worker of this machine whose process is gone is known dead at
+once). A cell that fails with an error twice stops the grid.
 
 The study records the benchmark's settings and each algorithm's resolved hyper-parameters when
 it is created; a worker with other settings is refused, so that a grid never mixes two protocols.
@@ -27,8 +28,8 @@ from ...train.storage import BudgetLock, make_storage, masked_url, sqlite_url, w
 from ..report import jsonable
 from .config import BenchmarkConfig, Cell, cells
 
-__all__ = ["GridError", "open_grid", "grid_url", "grid_state", "run_workers", "work", "HEARTBEAT_INTERVAL",
-           "GRACE_PERIOD", "MAX_ERRORS"]
+__all__ = ["GridError", "open_grid", "grid_url", "grid_state", "run_workers", "work", "fail_dead_local_cells",
+           "HEARTBEAT_INTERVAL", "GRACE_PERIOD", "MAX_ERRORS"]
 
 HEARTBEAT_INTERVAL = 10
 """Seconds between two heartbeats of a running cell."""
@@ -60,8 +61,11 @@ def _storage(config: BenchmarkConfig):
 
 def open_grid(config: BenchmarkConfig, algorithms: dict, log=print):
     """Create or join the grid's study; refuse one made with other settings. Returns the study."""
+    import warnings
+
     import optuna
 
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = _storage(config)
     for attempt in range(5):
@@ -125,7 +129,40 @@ def _run_cell(config: BenchmarkConfig, cell: Cell, algorithms: dict, log) -> dic
     return train_cell(config, cell, algorithms[cell.algo], log)
 
 
-def _next(study, config: BenchmarkConfig, wanted: list[Cell], algorithms: dict, lock: BudgetLock, log) -> str:
+def _process_gone(worker: str) -> bool:
+    """Whether ``worker`` ("host:pid") is a process of this machine that no longer exists."""
+    host, _, pid = str(worker).rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
+def fail_dead_local_cells(study, storage) -> list[str]:
+    """Mark FAIL the running cells of this machine's workers that were killed; returns their keys.
+
+    ``storage`` is the study's storage (Optuna's `RDBStorage`).
+    """
+    from optuna.trial import TrialState
+
+    failed = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if _process_gone(t.user_attrs.get("worker", "")):
+            trial_id = storage.get_trial_id_from_study_id_trial_number(
+                storage.get_study_id_from_name(study.study_name), t.number)
+            storage.set_trial_user_attr(trial_id, "killed", True)
+            storage.set_trial_state_values(trial_id, TrialState.FAIL)
+            failed.append(t.user_attrs.get("cell", str(t.number)))
+    return failed
+
+
+def _next(study, storage, config: BenchmarkConfig, wanted: list[Cell], algorithms: dict, lock: BudgetLock,
+          log) -> str:
     """Do the grid's next free cell; returns "done" (nothing left), "wait" (the rest runs elsewhere) or "ran"."""
     import optuna
 
@@ -133,6 +170,7 @@ def _next(study, config: BenchmarkConfig, wanted: list[Cell], algorithms: dict, 
     lock.acquire()
     try:
         optuna.storages.fail_stale_trials(study)
+        fail_dead_local_cells(study, storage)
         state = grid_state(study, wanted)
         failing = {k: v for k, v in state["errors"].items() if len(v) >= MAX_ERRORS and k not in state["done"]}
         if failing:
@@ -177,13 +215,13 @@ def work(config: BenchmarkConfig, algorithms: dict, log=print, stop=None, on_cel
 
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=config.name, storage=_storage(config),
-                              sampler=optuna.samplers.RandomSampler(seed=0))
+    storage = _storage(config)
+    study = optuna.load_study(study_name=config.name, storage=storage, sampler=optuna.samplers.RandomSampler(seed=0))
     lock = BudgetLock(grid_url(config), config.name)
     wanted = cells(config)
     try:
         while stop is None or not stop():
-            status = _next(study, config, wanted, algorithms, lock, log)
+            status = _next(study, storage, config, wanted, algorithms, lock, log)
             if status == "done":
                 return
             if status == "wait":
