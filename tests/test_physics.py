@@ -21,8 +21,10 @@ from fluidroll_env.physics.integrate import advance
 
 DT = 0.02
 STEPS = 200  # the paper's 4 s horizon
-ANGLE_TOLERANCE = 1e-4  # rad, in θ and γ at every control instant
-ROD_TOLERANCE = 1e-8  # m
+# Measured over every case below: at most 1.6e-6 rad in θ and γ (the coasting sequence, and the literal
+# "pump" variant from θ̇(0) = π), 6.5e-16 m in D_L (closed-form strokes); the tolerances are about 10x that.
+ANGLE_TOLERANCE = 2e-5  # rad, in θ and γ at every control instant
+ROD_TOLERANCE = 1e-14  # m
 
 
 def variant_overrides(variant) -> dict:
@@ -51,7 +53,7 @@ def assert_matches_reference(theta, gamma, rod_position, ref, label):
 @pytest.mark.parametrize("variant", VARIANTS, ids=VARIANT_IDS)
 @pytest.mark.parametrize("torque", [0.2e-3, 0.3e-3, 0.4e-3], ids=["0.2mNm", "0.3mNm", "0.4mNm"])
 def test_constant_torque_matches_reference(variant, torque, constant_run):
-    """Under a constant torque from rest the env's θ and γ stay within 1e-4 rad of the scipy reference for 4 s."""
+    """Under a constant torque from rest the env's θ and γ stay within 2e-5 rad of the scipy reference for 4 s."""
     overrides = variant_overrides(variant)
     episode = constant_run(torque, FluidRollParams(**overrides))
     ref, stroke, n_top = reference.simulate([torque] * STEPS, DT, **overrides)
@@ -65,7 +67,7 @@ def test_constant_torque_matches_reference(variant, torque, constant_run):
     "theta_dot0", [-math.pi, -math.pi / 2, 0.0, math.pi / 2, math.pi], ids=["-pi", "-pi/2", "0", "pi/2", "pi"]
 )
 def test_initial_velocity_runs_match_reference(variant, theta_dot0, make_env, rollout):
-    """The paper's second case, T_m = 0.3·exp(−t/4) mN·m with θ̇(0) in [−π, π], matches the reference to 1e-4 rad."""
+    """The paper's second case, T_m = 0.3·exp(−t/4) mN·m with θ̇(0) in [−π, π], matches the reference to 2e-5 rad."""
     overrides = variant_overrides(variant)
     max_torque = 0.3e-3
     env = make_env(FluidRollParams(**overrides), max_torque=max_torque)
@@ -127,7 +129,7 @@ NON_DEFAULT_PARAMS = {
 
 @pytest.mark.parametrize("overrides", list(NON_DEFAULT_PARAMS.values()), ids=list(NON_DEFAULT_PARAMS))
 def test_non_default_parameters_match_reference(overrides, constant_run):
-    """With parameters away from Table I the env still matches the reference to 1e-4 rad at 0.3 mN·m."""
+    """With parameters away from Table I the env still matches the reference to 2e-5 rad at 0.3 mN·m."""
     torque = 0.3e-3
     episode = constant_run(torque, FluidRollParams(**overrides))
     ref, stroke, n_top = reference.simulate([torque] * STEPS, DT, **overrides)
