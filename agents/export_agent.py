@@ -1,11 +1,25 @@
-"""Ship a trained agent: copy a train.py run's model into agents/pretrained with its evaluation.
+"""Ship a trained agent: copy a train.py run's model into agents/pretrained with a record of what it is.
 
     python agents/export_agent.py logs/ppo/FluidRoll-v0_1 agents/pretrained/ppo-FluidRoll-v0
+    python agents/export_agent.py benchmark/FluidRoll-v0/runs/ppo/seed_3 agents/pretrained/ppo-FluidRoll-v0
+    python agents/export_agent.py --model best logs/ppo/FluidRoll-v0_1 agents/pretrained/ppo-FluidRoll-v0
+    python agents/export_agent.py --refresh agents/pretrained/ppo-FluidRoll-v0     # re-measure a shipped agent
 
-writes ``<name>.zip`` (the run's best model, as evaluate.py picks it) and ``<name>.json``: the
-exact train.py command, the training's step count and wall-clock time, and the evaluation on
-the benchmark episodes (seeds 0-19) against const:best and optimal (and, for other tasks,
-the task's own metrics and baselines).
+The run folder is any train.py run, a multi-seed benchmark's seed folder included. It writes
+``<name>.zip`` (the run's final model ``<env>.zip`` by default, or ``--model best``, the best
+checkpoint of the evaluations during training; with observation normalisation its statistics go
+beside it as ``<name>_vecnormalize.pkl``) and ``<name>.json``:
+
+* ``command``: the exact train.py command of the run; ``run``: its final step count and seconds;
+* ``checkpoint``: the file shipped, ``kind`` ("final" or "best"), its own ``num_timesteps`` (read
+  from the model), and for the best checkpoint the model-selection episodes it was chosen on
+  (``selected_on``: seeds, mean return, never the test episodes);
+* ``evaluation``: the agent and the baselines on the test episodes (seeds 0-19 by default),
+  every episode's value of every metric, and ``evaluate_command``, the evaluate.py command that
+  prints the same digits.
+
+``--refresh <name>`` re-measures an agent already in agents/pretrained whose run folder is gone:
+the checkpoint's step count is read from the model; its training record is kept.
 """
 
 from __future__ import annotations
@@ -13,71 +27,171 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import shutil
 import sys
+import zipfile
+
+import numpy as np
 
 import fluidroll_env  # noqa: F401
 from fluidroll_env.control import resolve_agent
 from fluidroll_env.studies.evaluation import evaluate
 from fluidroll_env.util.atomic import atomic_save, write_json
+from fluidroll_env.util.seeds import SELECTION_SEEDS, benchmark_seeds
+
+BASELINES = ("pd", "const:best")
+"""Controllers every record compares with (the best plan and the statistics over seeds are the
+multi-seed benchmark's: python -m fluidroll_env.benchmark)."""
+
+
+def model_steps(path: str) -> int:
+    """The step count a Stable-Baselines3 model file was saved at (its ``data`` entry)."""
+    with zipfile.ZipFile(path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
+def selection_record(run_dir: str, args: dict) -> dict | None:
+    """The evaluations during training that chose ``best_model.zip``: their seeds and the best mean return."""
+    path = os.path.join(run_dir, "evaluations.npz")
+    if not os.path.isfile(path):
+        return None
+    data = np.load(path)
+    means = data["results"].mean(axis=1)
+    n = int(data["results"].shape[1])
+    if "seconds" in data:  # the seed protocol: model-selection episodes 10,000 + j for every run
+        seeds = list(range(SELECTION_SEEDS.start, SELECTION_SEEDS.start + n))
+    else:  # runs before it seeded the evaluations from the run's seed + 10,000
+        seeds = [int(args.get("seed", 0)) + 10_000 + j for j in range(n)]
+    best = int(np.argmax(means))
+    return {"seeds": seeds, "episodes": n, "evaluations": int(len(means)), "mean_return": float(means[best]),
+            "num_timesteps": int(data["timesteps"][best]),
+            "rule": "the highest mean return of the evaluations during training (the first, on ties)"}
+
+
+def evaluation_record(env_id: str, env_kwargs: dict, agent: str, episodes: int, baselines: list[str]) -> dict:
+    seeds = benchmark_seeds(episodes)
+    results = evaluate(env_id, [agent, *baselines], episodes=episodes, seed=seeds[0], env_kwargs=env_kwargs, out=None,
+                       progress=True, plots=False)
+    mine = results["controllers"][0]
+    command = ["python", "evaluate.py", "--env", env_id, "--controllers", agent, *baselines, "--episodes",
+               str(episodes)]
+    if env_kwargs:
+        command += ["--env-kwargs", *(f"{k}:{v}" for k, v in env_kwargs.items())]
+    return {
+        "episodes": episodes, "seeds": results["seeds"], "evaluate_command": shlex.join(command),
+        "summary": mine["summary"], "episode_values": mine["episodes"],
+        "ratio_to_const_best": mine["ratio_to_const_best"], "ratio_to_best_plan": mine["ratio_to_best_plan"],
+        "normalized_score": mine["normalized_score"],
+        "baselines": {c["name"]: c["summary"] for c in results["controllers"][1:]},
+    }
+
+
+def export(run_dir: str, name: str, model: str, episodes: int, baselines: list[str] | None) -> dict:
+    source = resolve_agent(run_dir)
+    env_id = source["env_id"] or "FluidRoll-v0"
+    params_dir = os.path.join(source["run_dir"], env_id)
+    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
+        command = f.read().strip()
+    summary = {}
+    if os.path.isfile(os.path.join(params_dir, "summary.json")):
+        with open(os.path.join(params_dir, "summary.json"), encoding="utf-8") as f:
+            summary = json.load(f)
+    args = {}
+    if os.path.isfile(os.path.join(params_dir, "args.yml")):
+        from fluidroll_env.control.agents import read_zoo_yaml
+
+        args = read_zoo_yaml(os.path.join(params_dir, "args.yml")) or {}
+    file = "best_model.zip" if model == "best" else f"{env_id}.zip"
+    path = os.path.join(source["run_dir"], file)
+    if not os.path.isfile(path):
+        raise ValueError(f"{source['run_dir']} holds no {file}")
+    shipped = resolve_agent(path)
+    atomic_save(lambda tmp: shutil.copyfile(path, tmp), name + ".zip")
+    if shipped["normalization"]:
+        atomic_save(lambda tmp: shutil.copyfile(shipped["normalization"], tmp), name + "_vecnormalize.pkl")
+    record = {
+        "env_id": env_id, "env_kwargs": source["env_kwargs"] or {}, "algo": source["algo"], "command": command,
+        "num_timesteps": model_steps(path), "model": file,
+        "checkpoint": {"file": file, "kind": model, "num_timesteps": model_steps(path),
+                       "selected_on": selection_record(source["run_dir"], args) if model == "best" else None,
+                       "normalization": os.path.basename(name) + "_vecnormalize.pkl" if shipped["normalization"]
+                       else None},
+        "run": {"num_timesteps": summary.get("num_timesteps"), "train_seconds": summary.get("seconds")},
+        "seed_protocol": {"training_seeds": f"sub-env i seeded 1,000,000 + 10,000 × {args.get('seed', 0)} + i",
+                          "selection_seeds": "10,000 + j", "test_seeds": "0-99"},
+    }
+    record["evaluation"] = evaluation_record(env_id, record["env_kwargs"], name + ".zip", episodes,
+                                             baselines or list(BASELINES))
+    write_json(name + ".json", record)
+    return record
+
+
+def old_protocol(old: dict, seed: int, flag: dict) -> dict:
+    """What the seeds of a run trained before the seed protocol were: its first training episodes were tests."""
+    if old.get("seed_protocol"):
+        return old["seed_protocol"]
+    from fluidroll_env.train.hyperparams import load_hyperparams
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    n_envs = int(flag.get("--n-envs", load_hyperparams(os.path.join(here, "hyperparams", f"{old['algo']}.yml"),
+                                                       old["env_id"]).get("n_envs", 1)))
+    return {"training_seeds": f"sub-env i seeded {seed} + i ({seed}–{seed + n_envs - 1})",
+            "note": f"trained before the seed protocol: the first episode of each training sub-env was a test "
+                    f"episode ({seed}–{min(seed + n_envs, 100) - 1} of the 0–99 range); agents trained with "
+                    "python -m fluidroll_env.benchmark or train.py now never see test episodes"}
+
+
+def refresh(name: str, episodes: int, baselines: list[str] | None) -> dict:
+    """Re-measure a shipped agent: the checkpoint's step count from the model, the evaluation anew."""
+    with open(name + ".json", encoding="utf-8") as f:
+        old = json.load(f)
+    steps = model_steps(name + ".zip")
+    argv = shlex.split(old["command"])
+    flag = {argv[i]: argv[i + 1] for i in range(len(argv) - 1) if argv[i].startswith("-")}
+    seed, n = int(flag.get("--seed", 0)), int(flag.get("--eval-episodes", 10))
+    kind = "best" if old.get("model") == "best_model.zip" else "final"
+    run = old.get("run") or {"num_timesteps": old.get("num_timesteps"), "train_seconds": old.get("train_seconds")}
+    record = {
+        "env_id": old["env_id"], "env_kwargs": old["env_kwargs"], "algo": old["algo"], "command": old["command"],
+        "num_timesteps": steps, "model": old.get("model"),
+        "checkpoint": {"file": old.get("model"), "kind": kind, "num_timesteps": steps,
+                       "selected_on": {"seeds": [seed + 10_000 + j for j in range(n)], "episodes": n,
+                                       "rule": "the highest mean return of the evaluations during training (seeds "
+                                               "seed + 10,000 + j, the protocol the run was trained under)"}
+                       if kind == "best" else None, "normalization": None},
+        "run": run,
+        "seed_protocol": old_protocol(old, seed, flag),
+    }
+    record["evaluation"] = evaluation_record(old["env_id"], old["env_kwargs"], name + ".zip", episodes,
+                                             baselines or list(BASELINES))
+    write_json(name + ".json", record)
+    return record
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("run_dir", help="a train.py run folder")
-    p.add_argument("name", help="output path without extension, e.g. agents/pretrained/ppo-FluidRoll-v0")
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--baselines", nargs="*", default=None, help="controllers to compare with (default by task)")
+    p.add_argument("run_dir", nargs="?", help="a train.py run folder (a benchmark's runs/<algo>/seed_<s> too)")
+    p.add_argument("name", nargs="?", help="output path without extension, e.g. agents/pretrained/ppo-FluidRoll-v0")
+    p.add_argument("--model", choices=("final", "best"), default="final",
+                   help="ship the final model or the best checkpoint of the evaluations during training")
+    p.add_argument("--episodes", type=int, default=20, help="test episodes (seeds 0 … episodes − 1)")
+    p.add_argument("--baselines", nargs="*", default=None,
+                   help="controllers to compare with (default: pd const:best; add best-plan for score and ratio)")
+    p.add_argument("--refresh", metavar="NAME", help="re-measure the shipped agent NAME(.zip/.json)")
     args = p.parse_args(argv)
-
-    source = resolve_agent(args.run_dir)
-    env_id = source["env_id"] or "FluidRoll-v0"
-    params_dir = os.path.join(args.run_dir, env_id)
-    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
-        command = f.read().strip()
-    summary_path = os.path.join(params_dir, "summary.json")
-    summary = {}
-    if os.path.isfile(summary_path):
-        with open(summary_path, encoding="utf-8") as f:
-            summary = json.load(f)
-
-    atomic_save(lambda tmp: shutil.copyfile(source["model"], tmp), args.name + ".zip")
-    baselines = args.baselines
-    if baselines is None:
-        baselines = (
-            ["const:best", "optimal"] if env_id in ("FluidRoll-v0", "FluidRollRandom-v0") else ["const:best", "pd"]
-        )
-    results = evaluate(
-        env_id,
-        [args.name + ".zip", *baselines],
-        episodes=args.episodes,
-        seed=args.seed,
-        env_kwargs=source["env_kwargs"] or {},
-        out=None,
-        progress=True,
-        plots=False,
-    )
-    agent = results["controllers"][0]
-    record = {
-        "env_id": env_id,
-        "env_kwargs": source["env_kwargs"] or {},
-        "algo": source["algo"],
-        "command": command,
-        "num_timesteps": summary.get("num_timesteps"),
-        "train_seconds": summary.get("seconds"),
-        "model": os.path.basename(source["model"]),
-        "evaluation": {
-            "episodes": args.episodes,
-            "seeds": results["seeds"],
-            "summary": agent["summary"],
-            "ratio_to_const_best": agent["ratio_to_const_best"],
-            "ratio_to_optimal": agent["ratio_to_optimal"],
-            "baselines": {c["name"]: c["summary"] for c in results["controllers"][1:]},
-        },
-    }
-    write_json(args.name + ".json", record)
-    print(json.dumps(record["evaluation"], indent=2)[:2000])
+    try:
+        if args.refresh:
+            record = refresh(args.refresh, args.episodes, args.baselines)
+        elif args.run_dir and args.name:
+            record = export(args.run_dir, args.name, args.model, args.episodes, args.baselines)
+        else:
+            p.error("give a run folder and a name, or --refresh NAME")
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"export_agent.py: error: {exc}", file=sys.stderr)
+        return 2
+    shown = {k: v for k, v in record["evaluation"].items() if k != "episode_values"}
+    print(json.dumps({"checkpoint": record["checkpoint"], "evaluation": shown}, indent=2)[:3000])
     return 0
 
 

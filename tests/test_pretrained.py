@@ -2,6 +2,7 @@
 
 import json
 import os
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -10,20 +11,55 @@ import pytest
 import fluidroll_env  # noqa: F401
 from fluidroll_env.control import ConstantTorque, make_controller
 from fluidroll_env.control.rollout import run_episode
+from fluidroll_env.studies.evaluation import metrics_for
 
 PRETRAINED = os.path.join(os.path.dirname(__file__), "..", "agents", "pretrained")
 AGENTS = sorted(name[:-4] for name in os.listdir(PRETRAINED) if name.endswith(".zip"))
 
 
+def record_of(name: str) -> dict:
+    with open(os.path.join(PRETRAINED, name + ".json")) as f:
+        return json.load(f)
+
+
 def test_every_shipped_agent_has_its_record():
-    """Each .zip has a JSON with the train.py command, the env and its evaluation on 20 episodes."""
+    """Each .zip has a JSON with the train.py command, the env, the checkpoint it is, and its evaluation on
+    the test episodes 0-19; the checkpoint's step count is the model file's own."""
     assert {"ppo-FluidRoll-v0", "sac-FluidRoll-v0", "ppo-FluidRollSpeed-v0", "ppo-FluidRollGoal-v0"} <= set(AGENTS)
     for name in AGENTS:
-        with open(os.path.join(PRETRAINED, name + ".json")) as f:
-            record = json.load(f)
+        record = record_of(name)
         assert record["command"].startswith("python train.py")
         assert record["env_id"] in gym.registry
         assert record["evaluation"]["episodes"] == 20 and record["evaluation"]["seeds"] == list(range(20))
+        with zipfile.ZipFile(os.path.join(PRETRAINED, name + ".zip")) as archive:
+            steps = json.loads(archive.read("data"))["num_timesteps"]
+        checkpoint = record["checkpoint"]
+        assert checkpoint["num_timesteps"] == record["num_timesteps"] == steps, name
+        assert checkpoint["kind"] in ("final", "best")
+        if checkpoint["kind"] == "best":  # chosen on model-selection episodes, never on test ones
+            assert checkpoint["selected_on"]["seeds"] and min(checkpoint["selected_on"]["seeds"]) >= 100
+        else:
+            assert steps == record["run"]["num_timesteps"]
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_shipped_agent_replays_its_record(name):
+    """The first three test episodes, replayed, give the JSON's values to the printed digits (4 decimals), and
+    the JSON's means are those of its episodes."""
+    record = record_of(name)
+    evaluation = record["evaluation"]
+    env = gym.make(record["env_id"], **record["env_kwargs"])
+    agent = make_controller(os.path.join(PRETRAINED, name + ".zip"))
+    recorded = evaluation["episode_values"]
+    metrics = {m.key: m for m in metrics_for(env)}
+    for j, seed in enumerate(evaluation["seeds"][:3]):
+        replay = run_episode(env, agent, seed=seed)
+        for key, values in recorded.items():
+            got = metrics[key].compute(replay)
+            assert abs(got - values[j]) < 5e-5, f"{name}, episode {seed}, {key}: {got} against {values[j]}"
+    for metric, values in recorded.items():
+        assert evaluation["summary"][metric]["mean"] == pytest.approx(np.mean(values), abs=1e-12)
+    env.close()
 
 
 @pytest.mark.parametrize("name", AGENTS)

@@ -104,13 +104,22 @@ def run_benchmark(config: BenchmarkConfig, log=_log) -> tuple[int, dict | None]:
     return 0, write_benchmark_report(config, algorithms, study, log)
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows a flag's default unless it is empty or its help already names it."""
+
+    def _get_help_string(self, action):
+        if action.default in ("", None, False) or "default:" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     d = BenchmarkConfig()
     p = argparse.ArgumentParser(
         prog="python -m fluidroll_env.benchmark",
         description="Train K seeds of each algorithm, test their final and best models on held-out episodes "
                     "against the classical controllers and the best plan found, and report the statistics "
-                    "(docs/benchmark.md).", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "(docs/benchmark.md).", formatter_class=_Formatter)
     p.add_argument("--env", default=d.env, help="registered FluidRoll env id")
     p.add_argument("--algos", nargs="+", default=list(d.algos), help="algorithms (ppo, sac, td3, a2c)")
     p.add_argument("--seeds", type=int, default=d.seeds, help="training seeds per algorithm: 0 … seeds − 1")
