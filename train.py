@@ -33,7 +33,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--algo", default=d.algo, help=f"algorithm, one of {', '.join(ALGOS)}")
     p.add_argument("--env", default=d.env, help="registered FluidRoll env id")
     p.add_argument("-n", "--n-timesteps", type=int, default=d.n_timesteps, help="env steps (-1: from the yml)")
-    p.add_argument("--seed", type=int, default=d.seed, help="random seed")
+    p.add_argument("--seed", type=int, default=d.seed,
+                   help="the agent's seed (>= 0); its training envs are seeded 1,000,000 + 10,000 x seed + i, the "
+                        "evaluations that pick best_model.zip use episodes 10,000 + j (docs/benchmark.md)")
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="parallel training envs (-1: from the yml)")
     p.add_argument(
         "--env-kwargs", nargs="*", default=[], metavar="K:V", help="env keyword arguments, e.g. max_torque:3e-4"

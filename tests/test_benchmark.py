@@ -153,6 +153,19 @@ def test_two_workers_share_a_sqlite_grid_and_the_report_holds(tmp_path):
     table = (tmp_path / "out" / "benchmark.md").read_text()
     assert results["command"] in table and "| ppo (final) |" in table and "## Final model against best" in table
 
+    # A seed folder ships like any run folder: its final model, with the step count of that model.
+    sys.path.insert(0, os.path.join(ROOT, "agents"))
+    import export_agent
+
+    seed_folder = results["algorithms"]["sac"]["runs"][1]["run_dir"]
+    name = str(tmp_path / "shipped" / "sac-FluidRoll-v0")
+    assert export_agent.main([seed_folder, name, "--episodes", "2", "--baselines", "const:0.27"]) == 0
+    record = json.loads(open(name + ".json").read())
+    assert record["checkpoint"]["kind"] == "final" and record["command"].startswith("python train.py --algo sac")
+    assert record["checkpoint"]["num_timesteps"] == results["algorithms"]["sac"]["runs"][1]["final"]["num_timesteps"]
+    assert record["evaluation"]["episode_values"]["return"] == pytest.approx(
+        results["algorithms"]["sac"]["runs"][1]["final"]["episodes"]["return"], abs=1e-9)
+
 
 def test_two_workers_share_a_postgres_grid(tmp_path, postgres_url):
     name = f"test-benchmark-{uuid.uuid4().hex[:8]}"

@@ -52,7 +52,9 @@ FluidRollGoal-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # Hold a target speed that changes once: the stable settings of the goal task, with a shorter
-# horizon (the reward is immediate), less exploration noise and twice the envs.
+# horizon (the reward is immediate), less exploration noise and twice the envs. These settings were
+# found by trying them on single training seeds (the shipped agent is seed 2); how they do over seeds
+# 0-9 is what `python -m fluidroll_env.benchmark --env FluidRollSpeed-v0 --algos ppo` reports.
 FluidRollSpeed-v0:
   n_envs: 32
   n_timesteps: !!float 6e6
