@@ -144,6 +144,11 @@ class TrajectoryOptimizer(Controller):
         self._plans: dict[bytes, tuple] = {}
         self._k = 0
 
+    def only(self, warm_start) -> TrajectoryOptimizer:
+        """A planner with these settings that restarts from ``warm_start`` alone (one restart of this one)."""
+        return TrajectoryOptimizer(self.population, self.iterations, self.knots, self.sigmas, self.elite_fraction,
+                                   self.smoothing, self.seed, (warm_start,), self.progress)
+
     def prepare(self, env, seeds) -> None:
         """Plan every episode ``env.reset(seed=s)``, ``s`` in ``seeds``, in one batch (uses all cores)."""
         starts = episode_starts(env, seeds)

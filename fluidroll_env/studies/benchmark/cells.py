@@ -102,9 +102,7 @@ def train_cell(config: BenchmarkConfig, cell: Cell, settings: dict, log=print) -
 
 def reference_cell(config: BenchmarkConfig, cell: Cell, log=print) -> dict:
     """One restart of the best-plan search on the test and the model-selection episodes."""
-    planner = make_controller(config.reference, progress=False)
-    planner.warm_starts = (cell.warm_start,)
-    planner.restart_names = (cell.warm_start,)
+    planner = make_controller(config.reference, progress=False).only(cell.warm_start)
     env = make_env(config)
     out = {"cell": cell.key, "warm_start": cell.warm_start, "host": socket.gethostname(),
            "planner": {k: v for k, v in planner.details().items() if k != "bound"}}
