@@ -83,12 +83,12 @@ def cells_of(found) -> dict[str, list]:
 
 
 def two_workers(tmp_path, storage_flags: list[str], url: str, name: str, algos=("ppo", "sac"),
-                report: bool = True) -> dict | None:
-    """Two commands (two "machines", one worker process each) on one grid; the first writes the report once
-    the grid is complete, which it returns."""
+                report: bool = True, workers: int = 1) -> dict | None:
+    """Two commands (two "machines", with ``workers`` worker processes each, 0: the command itself) on one
+    grid; the first writes the report once the grid is complete, which it returns."""
     out = tmp_path / "out"
     hp = hyperparams(tmp_path)
-    flags = ["--workers", "1", "--reference", f"{TINY_REFERENCE},warm_starts=pd", *storage_flags]
+    flags = ["--workers", str(workers), "--reference", f"{TINY_REFERENCE},warm_starts=pd", *storage_flags]
     procs = [subprocess.Popen(command(out, hp, *flags, *([] if report and i == 0 else ["--no-report"]), algos=algos),
                               cwd=ROOT, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
              for i in range(2)]
@@ -171,7 +171,7 @@ def test_two_workers_share_a_postgres_grid(tmp_path, postgres_url):
     name = f"test-benchmark-{uuid.uuid4().hex[:8]}"
     try:
         two_workers(tmp_path, ["--storage", postgres_url, "--study-name", name], postgres_url, name, algos=("ppo",),
-                    report=False)
+                    report=False, workers=0)
     finally:
         with contextlib.suppress(KeyError):
             optuna.delete_study(study_name=name, storage=postgres_url)
@@ -180,7 +180,7 @@ def test_two_workers_share_a_postgres_grid(tmp_path, postgres_url):
 def test_killed_grid_continues_without_training_a_finished_seed_again(tmp_path):
     out = tmp_path / "out"
     hp = hyperparams(tmp_path, ppo_steps=2048)  # seconds per seed, so that the kill lands in one
-    args = command(out, hp, "--workers", "1", "--reference", f"{TINY_REFERENCE},warm_starts=zero", "--no-report",
+    args = command(out, hp, "--workers", "0", "--reference", f"{TINY_REFERENCE},warm_starts=zero", "--no-report",
                    algos=("ppo",), seeds=3)
     url = f"sqlite:///{out / 'grid.db'}"
     first = subprocess.Popen(args, cwd=ROOT, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -197,7 +197,7 @@ def test_killed_grid_continues_without_training_a_finished_seed_again(tmp_path):
                     break
         else:
             pytest.fail("seed 1 never started")
-        os.killpg(first.pid, signal.SIGKILL)  # the command and its worker, without a word
+        os.killpg(first.pid, signal.SIGKILL)  # without a word
         first.communicate(timeout=60)
     finally:
         with contextlib.suppress(ProcessLookupError):
