@@ -317,7 +317,8 @@ def normalized_score(mean_return: float, references: dict):
     return finite((mean_return - low["mean_return"]) / (high["mean_return"] - low["mean_return"]))
 
 
-def _versions() -> dict:
+def library_versions() -> dict:
+    """The versions of Python and the libraries a result depends on, for reports."""
     import importlib.metadata
 
     import gymnasium
@@ -365,7 +366,7 @@ def _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, 
         "references": references,
         "controllers": entries,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "versions": _versions(),
+        "versions": library_versions(),
     })
 
 

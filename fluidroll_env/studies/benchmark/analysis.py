@@ -11,12 +11,11 @@ model-selection episodes during training, use the references of those episodes.
 from __future__ import annotations
 
 import datetime
-import platform
 
 import numpy as np
 
 from ...control import make_controller
-from ..evaluation import metrics_for
+from ..evaluation import library_versions, metrics_for
 from .cells import controller_episodes, make_env
 from .config import BenchmarkConfig, Cell, benchmark_command, cells
 from .statistics import (
@@ -188,8 +187,6 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
     profile_scores = {algo: [run["final"]["score"] for run in e["runs"]] for algo, e in per_algo.items()}
     profile_scores.update({c["name"]: [c["score"]] for c in controllers if c["name"] in BASELINES})
     profiles = performance_profiles(profile_scores, taus, CURVE_REPS, seed=6)
-    import fluidroll_env
-
     return {
         "schema": SCHEMA, "command": benchmark_command(config), "env_id": config.env,
         "env_kwargs": config.env_kwargs, "task": baselines.get("task"),
@@ -201,8 +198,7 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
         "metrics": baselines["metrics"], "references": references, "controllers": controllers,
         "algorithms": per_algo, "profiles": {"taus": taus.tolist(), "curves": profiles},
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "versions": {"python": platform.python_version(), "numpy": np.__version__,
-                     "fluidroll_env": getattr(fluidroll_env, "__version__", None)},
+        "versions": library_versions(),
     }
 
 

@@ -33,9 +33,7 @@ def run_folder(config: BenchmarkConfig, algo: str, seed: int) -> str:
 
 
 def make_env(config: BenchmarkConfig, env_kwargs: dict | None = None):
-    import gymnasium as gym
-
-    import fluidroll_env  # noqa: F401  (registers the envs)
+    import gymnasium as gym  # the envs are registered: importing this package imported fluidroll_env
 
     return gym.make(config.env, **(config.env_kwargs if env_kwargs is None else env_kwargs))
 
