@@ -196,11 +196,23 @@ def test_pd_on_the_estimate_does_what_pd_on_the_state_does_and_raw_sensors_do_wo
     assert raw < estimated - 0.05 * true
 
 
-@pytest.mark.parametrize("spec", ["pd", "pd-raw", "pd-estimator"])
-def test_each_pd_names_the_observation_it_needs(spec):
-    """pd on a sensor env, or pd-raw / pd-estimator on a state env, is a clear error, not a silent wrong law."""
+@pytest.mark.parametrize("spec", ["pd-raw", "pd-estimator"])
+def test_pd_on_sensors_needs_sensors_and_pd_on_the_state_needs_the_state(spec):
+    """pd-raw or pd-estimator on a state env, or pd told to read the state on a sensor env, is a clear error."""
     from fluidroll_env.control import make_controller
 
-    env = gym.make("FluidRoll-v0", observation="sensors" if spec == "pd" else "state")
-    with pytest.raises(ValueError, match="pd-estimator or pd-raw" if spec == "pd" else "observes the state"):
-        run_episode(env, make_controller(spec), seed=0, max_steps=2)
+    with pytest.raises(ValueError, match="observes the state"):
+        run_episode(gym.make("FluidRoll-v0"), make_controller(spec), seed=0, max_steps=2)
+    with pytest.raises(ValueError, match="use pd, pd-estimator or pd-raw"):
+        run_episode(gym.make("FluidRoll-v0", observation="sensors"), PDController(source="state"), seed=0, max_steps=2)
+
+
+def test_plain_pd_reads_the_state_the_env_allows():
+    """``pd`` is pd on the state observation, and on an env that observes its sensors pd on the estimate."""
+    from fluidroll_env.control import make_controller
+
+    pd = make_controller("pd")
+    run_episode(gym.make("FluidRollPrototype-v0"), pd, seed=10000, max_steps=3)
+    assert pd.details()["source"] == "estimator" and pd.details()["particles"] == 200
+    run_episode(gym.make("FluidRoll-v0"), pd, seed=10000, max_steps=3)
+    assert pd.details()["source"] == "state" and "particles" not in pd.details()

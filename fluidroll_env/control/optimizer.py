@@ -219,7 +219,7 @@ class TrajectoryOptimizer(Controller):
             for j in range(n_ep):
                 actions[j] = m @ rngs[j].uniform(-1.0, 1.0, m.shape[1])
         elif warm != "zero":
-            controller = PDController() if warm == "pd" else warm
+            controller = PDController(source="state") if warm == "pd" else warm  # full knowledge
             returns = np.zeros(n_ep)
             for j in range(n_ep):
                 actions[j], returns[j] = closed_loop_actions(env, controller, starts.take([j]), horizon)

@@ -22,8 +22,9 @@ from .planning import core_of
 
 __all__ = ["PDController", "STATE_SOURCES"]
 
-STATE_SOURCES = ("state", "estimator", "raw")
-"""Where `PDController` reads the state: the state observation, a particle filter on the sensors, the raw sensors."""
+STATE_SOURCES = ("auto", "state", "estimator", "raw")
+"""Where `PDController` reads the state: as the env allows (``auto``: the state observation, or the estimate of
+an env that observes its sensors), the state observation, a particle filter on the sensors, the raw sensors."""
 
 
 class PDController(Controller):
@@ -68,7 +69,9 @@ class PDController(Controller):
 
     The state it reads (``source``):
 
-    * ``"state"``: the state observation (the default, ``pd``);
+    * ``"auto"`` (the default, ``pd``): the state observation, or for an env that observes its
+      sensors the estimate, as ``"estimator"``;
+    * ``"state"``: the state observation;
     * ``"estimator"``: the weighted mean of a `ParticleFilter` of ``particles`` particles that
       runs the env's model on the sensor observation (``pd-estimator``); the law then reads
       φ, φ̇ and the rod's speed from the estimate;
@@ -82,7 +85,7 @@ class PDController(Controller):
 
     name = "pd"
 
-    def __init__(self, kp_mNm: float | None = None, kd_mNm: float | None = None, source: str = "state",
+    def __init__(self, kp_mNm: float | None = None, kd_mNm: float | None = None, source: str = "auto",
                  particles: int = 200, seed: int = 0, **gains: float):
         super().__init__()
         for label, value in (("kp_mNm", kp_mNm), ("kd_mNm", kd_mNm), *gains.items()):
@@ -95,8 +98,9 @@ class PDController(Controller):
         self.inner = {k: float(v) for k, v in (("kp_mNm", kp_mNm), ("kd_mNm", kd_mNm)) if v is not None}
         self.kp = self.inner.get("kp_mNm", 4.0) * 1e-3
         self.kd = self.inner.get("kd_mNm", 0.1) * 1e-3
-        self.source = source
-        self.filter = ParticleFilter(particles, seed=seed) if source == "estimator" else None
+        self.requested = source
+        self.source = "state" if source == "auto" else source  # resolved against the env at `reset`
+        self.filter = ParticleFilter(particles, seed=seed)
         self.overrides = {k: float(v) for k, v in gains.items()}
         self.task = None
         self.gains: dict[str, float] = {}
@@ -107,15 +111,18 @@ class PDController(Controller):
 
     def reset(self, env) -> None:
         super().reset(env)
+        settings = core_of(env).settings
+        sensors = settings.observation == "sensors"
+        if self.requested == "auto":
+            self.source = "estimator" if sensors else "state"
+        elif self.requested != "state" and not sensors:
+            raise ValueError(f"pd with source {self.requested!r} reads sensors; this env observes the state: use pd")
         base = env.unwrapped
         self.attach(base.task, base.params.body_radius)
-        settings = core_of(env).settings
-        if self.source != "state" and settings.observation != "sensors":
-            raise ValueError(f"pd with source {self.source!r} reads sensors; this env observes the state: use pd")
         self.motor = (settings.motor_stall_torque, settings.no_load_speed) if settings.motor == "dc" else None
         self.screw_lead = core_of(env).sim.params.screw_lead
         self.stroke_length = core_of(env).sim.params.stroke_length
-        if self.filter is not None:
+        if self.source == "estimator":
             self.filter.reset(env)
         self._last_action = None
         self._last_hall = None
@@ -154,9 +161,9 @@ class PDController(Controller):
         extras = len(self.task.extra_observations)
         if self.source == "state":
             if obs.shape[-1] != BASE_OBSERVATIONS + extras:
-                raise ValueError(f"pd reads the state observation ({BASE_OBSERVATIONS} entries, then the task's); "
-                                 f"this env gives {obs.shape[-1]}: for an env that observes its sensors use "
-                                 f"pd-estimator or pd-raw")
+                raise ValueError(f"pd with source 'state' reads the state observation ({BASE_OBSERVATIONS} entries, "
+                                 f"then the task's); this env gives {obs.shape[-1]}: for an env that observes its "
+                                 f"sensors use pd, pd-estimator or pd-raw")
             return obs
         base = len(SENSOR_OBSERVATION_NAMES)
         if self.source == "estimator":
@@ -188,7 +195,7 @@ class PDController(Controller):
     def details(self) -> dict:
         out = {"task": getattr(self.task, "name", None), "kp_mNm_per_rad": self.kp * 1e3,
                "kd_mNm_s_per_rad": self.kd * 1e3, "source": self.source}
-        if self.filter is not None:
+        if self.source == "estimator":
             out["particles"] = self.filter.particles
         out.update(self.gains or self.overrides)
         return out

@@ -6,7 +6,8 @@
 ``const:best``         the constant torque that rolls farthest on the episodes (`BestConstantTorque`)
 ``paper-exp``          the paper's T_m = 0.3 e^(−t/4) mN·m (`PaperExponential`)
 ``pd[:k=v,...]``       feedback on the core's absolute angle, the task's outer loop (`PDController`)
-``pd-estimator[:...]`` the same on the state a particle filter estimates from the sensors (``particles=``)
+``pd-estimator[:...]`` the same on the state a particle filter estimates from the sensors (``particles=``);
+                       ``pd`` itself does so on an env that observes its sensors
 ``pd-raw[:k=v,...]``   the same on the raw sensor readings
 ``best-plan[:k=v,..]`` the best plan found by trajectory optimisation on the model, restarted
                        from several warm starts: a lower bound on the optimum (`TrajectoryOptimizer`)
@@ -108,8 +109,8 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
             allowed.update(particles=int, seed=int)
         opts = _options(spec, arg, allowed)
         renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
-        source = {"pd": "state", "pd-estimator": "estimator", "pd-raw": "raw"}[kind]
-        if kind == "pd-estimator":
+        source = {"pd": "auto", "pd-estimator": "estimator", "pd-raw": "raw"}[kind]
+        if kind != "pd-raw":  # the estimator's own random numbers
             opts.setdefault("seed", seed)
         ctrl = PDController(source=source, **{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec

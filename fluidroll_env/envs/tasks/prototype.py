@@ -36,16 +36,16 @@ class PrototypeTask(DistanceTask):
     benchmark adds the electrical energy and the energy per metre rolled to the metrics.
 
     Classical baseline: the distance task's, φ* = ``target`` (rad), on the state estimated from
-    the sensors (``pd-estimator``) or read from them directly (``pd-raw``). Latency asks for
-    a softer law than the ideal model's: the gains were chosen on a grid (φ* −1.4…−2.0 rad, K_p
-    1–6 mN·m/rad, K_d 0–0.4 mN·m·s/rad) over the seeded episodes 10 000–10 009, not the
-    benchmark's: φ* = −1.8 rad with K_p = 2, K_d = 0.2 on the true state and on the estimate
-    (mean return 6.58 and 6.56 m there, against 6.30 and 6.28 m with the distance task's gains),
-    and K_p = 4, K_d = 0.06 on the raw sensors (6.37 m), whose Hall angle, differenced, is too
-    coarse a rate for a larger K_d.
+    the sensors (``pd``, ``pd-estimator``) or read from them directly (``pd-raw``). Latency asks
+    for a softer law than the ideal model's: the gains were chosen on a grid (φ* −1.7…−1.9 rad,
+    K_p 1.5–6 mN·m/rad, K_d 0.03–0.3 mN·m·s/rad) over the tuning episodes 1 000–1 019, not the
+    benchmark's: φ* = −1.7 rad with K_p = 2, K_d = 0.2 on the true state and on the estimate
+    (mean return 6.60 and 6.59 m there, against 6.42 and 6.30 m with the distance task's gains),
+    and K_p = 2, K_d = 0.03 on the raw sensors (6.37 m, against 6.09 m), whose Hall angle,
+    differenced, is too coarse a rate for a larger K_d.
     """
 
     name = "prototype"
-    baseline_gains = {"target": -1.8}
+    baseline_gains = {"target": -1.7}
     inner_gains = {"state": {"kp_mNm": 2.0, "kd_mNm": 0.2}, "estimator": {"kp_mNm": 2.0, "kd_mNm": 0.2},
-                   "raw": {"kp_mNm": 4.0, "kd_mNm": 0.06}}
+                   "raw": {"kp_mNm": 2.0, "kd_mNm": 0.03}}

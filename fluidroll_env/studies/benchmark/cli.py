@@ -121,7 +121,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                     "against the classical controllers and the best plan found, and report the statistics "
                     "(docs/benchmark.md).", formatter_class=_Formatter)
     p.add_argument("--env", default=d.env, help="registered FluidRoll env id")
-    p.add_argument("--algos", nargs="+", default=list(d.algos), help="algorithms (ppo, sac, td3, a2c)")
+    p.add_argument("--algos", nargs="+", default=list(d.algos), help="algorithms (ppo, sac, td3, a2c, ppo_lstm)")
     p.add_argument("--seeds", type=int, default=d.seeds, help="training seeds per algorithm: 0 … seeds − 1")
     p.add_argument("--episodes", type=int, default=d.episodes, help="test episodes: seeds 0 … episodes − 1 (≤ 100)")
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
