@@ -2,9 +2,11 @@
 
 Layers, each using only those above it in this list: `params` (Table I), `settings` (env
 options and integrator settings), `kernel_parameters` (the vector the compiled kernels read),
-`dynamics` (the right-hand side), `integrate` (zero-order-hold stepping with exact stroke
-reversals), `observation` (the state observation) and `simulator` (N robots, with
-snapshots). Nothing here imports the rest of the package but `fluidroll_env.util` (the atomic
+`dynamics` (the right-hand side), `rod` (the pump rod's closed forms, ideal source and DC
+motor), `integrate` (zero-order-hold stepping with exact stroke reversals), `observation` (the
+state observation), `hardware` (the prototype's hardware vector), `motor` (the DC motor's
+step), `sensors` (readings, noise, the sensor observation), `hardware_state` (the delay line,
+the hardware step) and `simulator` (N robots, with snapshots). Nothing here imports the rest of the package but `fluidroll_env.util` (the atomic
 writes of parameter files).
 """
 
