@@ -26,9 +26,11 @@ STEPS = 200
 # The keys `info` documents (env docstring).
 INFO_KEYS = (
     "theta", "theta_dot", "gamma", "gamma_dot", "rod_position", "rod_velocity", "stroke", "x", "time",
-    "motor_torque", "circulations", "upper_hemisphere", "reward_terms", "numerical_error",
+    "motor_torque", "circulations", "upper_hemisphere", "reward_terms", "numerical_error", "horizontal_position",
+    "height", "slope_angle", "normal_force", "lost_contact",
 )
-FLOAT_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "rod_position", "rod_velocity", "x", "time", "motor_torque")
+FLOAT_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "rod_position", "rod_velocity", "x", "time", "motor_torque",
+              "horizontal_position", "height", "slope_angle", "normal_force")
 BODY_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot")
 # The documented observation bounds (env docstring, "Observation Space").
 OBS_LOW = np.array([-1, -1, -10, -10, 0, -10, -1], dtype=np.float32)
@@ -225,7 +227,7 @@ def test_reset_state_option_is_exact(start, make_env):
     env = make_env(reset_noise_scale=0.05)
     obs, info = env.reset(seed=3, options={"state": start})
     expected = [start.get("theta", 0.0), start.get("theta_dot", 0.0), start.get("gamma", 0.0),
-                start.get("gamma_dot", 0.0), 0.0, 0.0, 1.0]
+                start.get("gamma_dot", 0.0), 0.0, 0.0, 1.0, 0.0]
     assert env.unwrapped.state.tolist() == expected
     assert [info[k] for k in BODY_KEYS] == expected[:4]
     assert (info["rod_position"], info["rod_velocity"], info["stroke"]) == (0.0, 0.0, 1.0)
@@ -270,13 +272,13 @@ def test_reset_noise_is_bounded_and_on_phi_and_rates(make_env):
         env.reset(seed=seed)
         starts.append(env.unwrapped.state)
     starts = np.array(starts)
-    np.testing.assert_array_equal(starts[:, [0, 4, 5, 6]], np.tile([0.0, 0.0, 0.0, 1.0], (30, 1)))
+    np.testing.assert_array_equal(starts[:, [0, 4, 5, 6, 7]], np.tile([0.0, 0.0, 0.0, 1.0, 0.0], (30, 1)))
     noise = starts[:, [1, 2, 3]]
     assert np.all(np.abs(noise) <= 0.05)
     assert np.all(noise.std(axis=0) > 0.01)
     quiet = make_env(reset_noise_scale=0.0)
     quiet.reset(seed=1)
-    assert quiet.unwrapped.state.tolist() == [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    assert quiet.unwrapped.state.tolist() == [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
 
 
 # -- observation, reward, info ------------------------------------------------------------------
@@ -364,7 +366,7 @@ def test_info_keys_and_types(make_env, rollout):
         assert isinstance(info["circulations"], int) and not isinstance(info["circulations"], bool)
         assert isinstance(info["upper_hemisphere"], (bool, np.bool_))
         assert isinstance(info["reward_terms"], dict)
-        assert info["numerical_error"] is False
+        assert info["numerical_error"] is False and info["lost_contact"] is False
         assert all(isinstance(v, float) for v in info["reward_terms"].values())
         assert info["x"] == pytest.approx(0.145 * info["theta"], rel=1e-15, abs=0)
         assert bool(info["upper_hemisphere"]) == (math.cos(info["theta"] + info["gamma"]) < 0.0)

@@ -1,8 +1,8 @@
 """The core every FluidRoll environment shares: N robots of the simulator doing one task.
 
 `FluidRollCore` adds to the batched `FluidRollSimulator` what makes it an environment: the
-task (observation extras, reward terms, termination), the start-state sampler, domain
-randomisation and the observation. The Gymnasium single env is a core of one robot, the
+task (observation extras, reward terms, termination, its terrain if it has one), the
+start-state sampler, domain randomisation and the observation. The Gymnasium single env is a core of one robot, the
 vector env a core of N, the SB3 adapter a reshaping of the vector env; they differ only in
 how they present arrays, so they agree by construction. Planners step clones of it.
 """
@@ -14,7 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..physics.dynamics import GAMMA, GAMMA_DOT, STATE_SIZE, THETA, THETA_DOT, rest_state
+from ..physics.dynamics import GAMMA, GAMMA_DOT, HORIZONTAL_POSITION, THETA, THETA_DOT, rest_state
 from ..physics.observation import OBSERVATION_HIGH, OBSERVATION_LOW, OBSERVATION_NAMES, observe
 from ..physics.params import randomization_ranges
 from ..physics.settings import EnvSettings
@@ -24,8 +24,8 @@ from .tasks import Robots, Task
 
 __all__ = ["FluidRollCore", "STATE_OPTION_KEYS", "MAX_START_RATE", "parse_reset_options", "validate_actions"]
 
-STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot")
-"""The start values ``reset(options={"state": {...}})`` may set."""
+STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "horizontal_position")
+"""The start values ``reset(options={"state": {...}})`` may set (rad, rad/s, and X in m)."""
 MAX_START_RATE = 50.0
 """Largest |θ̇(0)| and |γ̇(0)| (rad/s) that ``reset(options={"state": ...})`` accepts."""
 
@@ -50,12 +50,15 @@ class FluidRollCore:
                  settings: EnvSettings | None = None):
         self.task = make_task(task)
         self.sim = FluidRollSimulator(num_robots, params, settings, task_state_size=len(self.task.variables))
+        if self.task.makes_terrain and not self.settings.terrain.is_flat:
+            raise ValueError(f"the {self.task.name} task makes its own terrain, so it takes no terrain setting "
+                             f"(got {self.settings.terrain!r}); set the task's own options instead")
         self.randomize = randomization_ranges(randomize, self.sim.params)
         self.robots = Robots(self.sim)
         self.observation_names = OBSERVATION_NAMES + tuple(self.task.extra_observations)
         self.observation_low = np.concatenate([OBSERVATION_LOW, self.task.extra_low]).astype(np.float32)
         self.observation_high = np.concatenate([OBSERVATION_HIGH, self.task.extra_high]).astype(np.float32)
-        self._obs = np.zeros((self.num_robots, STATE_SIZE), dtype=np.float32)
+        self._obs = np.zeros((self.num_robots, len(OBSERVATION_NAMES)), dtype=np.float32)
 
     @property
     def num_robots(self) -> int:
@@ -74,8 +77,10 @@ class FluidRollCore:
         """Start a new episode for robot ``row``: the rest state plus noise from ``rng``.
 
         ``options={"state": {...}}`` sets any of theta, theta_dot, gamma, gamma_dot (rad, rad/s)
-        exactly; the others take their rest values and no noise is drawn. With randomisation,
-        the robot's parameters are drawn first, then the start noise, then the task variables.
+        and horizontal_position (X, m) exactly; the others take their rest values and no noise
+        is drawn. X starts where the task puts it (0 unless the task says otherwise). From
+        ``rng`` are drawn, in this order: the robot's parameters (with randomisation), the
+        terrain (for a task that draws one per episode), the start noise, the task variables.
         """
         state_opts = parse_reset_options(options)
         if self.randomize:
@@ -85,7 +90,11 @@ class FluidRollCore:
             self.sim.set_row_params(
                 row, self.sim.params.replace(**{name: float(v) for (name, _, _), v in zip(self.randomize, values)})
             )
+        terrain = self.task.episode_terrain(rng) if self.task.makes_terrain else self.settings.terrain
+        if self.sim.row_terrains[row] is not terrain:
+            self.sim.set_row_terrain(row, terrain)
         start = rest_state()
+        start[HORIZONTAL_POSITION] = self.task.start_position(terrain)
         if state_opts is None:
             scale = self.settings.reset_noise_scale
             noise = rng.uniform(-scale, scale, size=3)
@@ -93,7 +102,7 @@ class FluidRollCore:
             start[THETA_DOT] = noise[1]
             start[GAMMA_DOT] = noise[2]
         else:
-            for key, column in zip(STATE_OPTION_KEYS, (THETA, THETA_DOT, GAMMA, GAMMA_DOT)):
+            for key, column in zip(STATE_OPTION_KEYS, (THETA, THETA_DOT, GAMMA, GAMMA_DOT, HORIZONTAL_POSITION)):
                 if key in state_opts:
                     start[column] = state_opts[key]
         self.sim.start_row(row, start)
@@ -108,8 +117,9 @@ class FluidRollCore:
         Returns:
             ``(rewards, terminated, reward_terms, failed)``: (N,) float64 rewards, (N,) bool
             terminations, a dict of (N,) arrays (one per named reward term) and an (N,) bool
-            mask of the robots whose integration failed (non-finite or exploding state). A
-            failed robot's step is undone: its state and clock stay as they were.
+            mask of the robots whose step was refused: the integration failed (non-finite or
+            exploding state) or the carrier would have left the ground (``sim.lost_contact``
+            tells which). A refused robot's step is undone: its state and clock stay as they were.
         """
         failed = self.sim.step(actions)
         terms, terminated = self.task.step(self.robots, actions)

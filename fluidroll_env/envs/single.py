@@ -192,13 +192,19 @@ class FluidRollEnv(gym.Env):
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of the full physical state (θ, θ̇, γ, γ̇, D_L, V_L, s)."""
+        """A copy of the full physical state (θ, θ̇, γ, γ̇, D_L, V_L, s, X)."""
         return self.core.sim.states[0].copy()
 
-    def _info(self, numerical_error: bool = False) -> dict:
+    @property
+    def terrain(self):
+        """The `Terrain` of the current episode (the env's ``terrain`` setting, or the task's)."""
+        return self.core.sim.row_terrains[0]
+
+    def _info(self, numerical_error: bool = False, lost_contact: bool = False) -> dict:
         info = self.core.info(0)
         info["reward_terms"] = self._last_terms
         info["numerical_error"] = numerical_error
+        info["lost_contact"] = lost_contact
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -222,15 +228,16 @@ class FluidRollEnv(gym.Env):
             self._action[:] = validate_actions(action)
         rewards, terminated, terms, failed = self.core.step(self._action)
         self._last_terms = {k: float(v[0]) for k, v in terms.items()}
-        numerical_error = bool(failed[0])
+        lost_contact = bool(self.core.sim.lost_contact[0])
+        numerical_error = bool(failed[0]) and not lost_contact
         if self.render_mode == "human":
             self.render()
         return (
             self.core.observations()[0],
             float(rewards[0]),
             bool(terminated[0]),
-            numerical_error,
-            self._info(numerical_error),
+            bool(failed[0]),
+            self._info(numerical_error, lost_contact),
         )
 
     def render(self):

@@ -194,8 +194,10 @@ class FluidRollVectorEnv(VectorEnv):
         """Gymnasium's vector info form: each key an (N,) array beside a ``_key`` mask."""
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
         reward_terms = {k: np.asarray(v, dtype=np.float64) for k, v in terms.items()}
-        numerical_error = np.asarray(failed, dtype=bool).copy()
-        return _with_masks({**arrays, "reward_terms": reward_terms, "numerical_error": numerical_error}, mask)
+        failed = np.asarray(failed, dtype=bool)
+        lost_contact = failed & self.core.sim.lost_contact
+        return _with_masks({**arrays, "reward_terms": reward_terms, "numerical_error": failed & ~lost_contact,
+                            "lost_contact": lost_contact}, mask)
 
     # -- rendering -----------------------------------------------------------------------
     def render(self):

@@ -1,7 +1,8 @@
 """The physics of the fluid-actuated rolling robot: parameters, equations, integration, the batched simulator.
 
-Layers, each using only those above it in this list: `params` (Table I), `settings` (env
-options and integrator settings), `kernel_parameters` (the vector the compiled kernels read),
+Layers, each using only those above it in this list: `params` (Table I), `terrain` (the
+ground, as the path of the carrier's centre), `settings` (env options and integrator
+settings), `kernel_parameters` (the vector the compiled kernels read),
 `dynamics` (the right-hand side), `integrate` (zero-order-hold stepping with exact stroke
 reversals), `observation` (the state observation) and `simulator` (N robots, with
 snapshots). Nothing here imports the rest of the package.
@@ -10,8 +11,9 @@ snapshots). Nothing here imports the rest of the package.
 from .params import STANDARD_RANDOMIZATION, FluidRollParams, randomization_ranges
 from .settings import EnvSettings, IntegratorSettings
 from .simulator import FluidRollSimulator, Snapshot
+from .terrain import Terrain
 
 __all__ = [
-    "FluidRollParams", "EnvSettings", "IntegratorSettings", "FluidRollSimulator", "Snapshot",
+    "FluidRollParams", "EnvSettings", "IntegratorSettings", "FluidRollSimulator", "Snapshot", "Terrain",
     "randomization_ranges", "STANDARD_RANDOMIZATION",
 ]

@@ -7,8 +7,14 @@ functions at the bottom are the public, testable API.
 
 State layout (batch-first, float64, one row per robot): the columns are
 ``THETA`` θ (rad), ``THETA_DOT`` θ̇ (rad/s), ``GAMMA`` γ (rad), ``GAMMA_DOT``
-γ̇ (rad/s), ``ROD_POSITION`` D_L (m), ``ROD_VELOCITY`` V_L (m/s) and
-``STROKE`` s (+1 while the rod extends, −1 while it retracts).
+γ̇ (rad/s), ``ROD_POSITION`` D_L (m), ``ROD_VELOCITY`` V_L (m/s), ``STROKE``
+s (+1 while the rod extends, −1 while it retracts) and ``HORIZONTAL_POSITION``
+X (m), the carrier centre's horizontal position on its terrain (docs/model.md §11).
+
+The terrain enters the body dynamics through three numbers at X, from
+`terrain.slope_terms`: sin α, cos α of the path's slope angle and α' = dα/dθ = R κ.
+On the flat plane they are 0, 1, 0 and every expression below reduces to the
+paper's, operation for operation.
 
 Sign convention: positive motor torque T_m pushes the core towards negative γ,
 which rolls the carrier forward (θ increasing).
@@ -17,12 +23,16 @@ which rolls the carrier forward (θ increasing).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from numba import njit
 
 from .kernel_parameters import (
     P_BEND_TERM,
+    P_BODY_RADIUS,
+    P_CONTACT_INERTIA,
+    P_CORE_MASS_ARM,
     P_DRAG_GAIN,
     P_EXPANSION_LOSS,
     P_FLUID_DENSITY,
@@ -35,6 +45,7 @@ from .kernel_parameters import (
     P_INERTIA_B,
     P_INERTIA_C,
     P_LOSS_ARM,
+    P_PATH_WEIGHT,
     P_PIPE_LENGTH,
     P_PIPE_SPEED_EXTEND,
     P_PIPE_SPEED_RETRACT,
@@ -46,19 +57,22 @@ from .kernel_parameters import (
     P_RE_IL_GAIN,
     P_RE_PUMP_GAIN,
     P_REYNOLDS_MIN,
+    P_ROBOT_WEIGHT,
     P_ROD_GAIN,
     P_STATIC_PRESSURE,
     params_matrix,
 )
 from .params import FluidRollParams
+from .terrain import Terrain, path_profiles, slope_terms, terrain_matrix
 
 __all__ = [
-    "THETA", "THETA_DOT", "GAMMA", "GAMMA_DOT", "ROD_POSITION", "ROD_VELOCITY", "STROKE",
+    "THETA", "THETA_DOT", "GAMMA", "GAMMA_DOT", "ROD_POSITION", "ROD_VELOCITY", "STROKE", "HORIZONTAL_POSITION",
     "STATE_SIZE", "KERNEL_OPTIONS", "as_batch", "rest_state", "derivatives", "core_torque", "energy",
+    "normal_force", "normal_forces", "terrain_rows",
 ]
 
-THETA, THETA_DOT, GAMMA, GAMMA_DOT, ROD_POSITION, ROD_VELOCITY, STROKE = range(7)
-STATE_SIZE = 7
+THETA, THETA_DOT, GAMMA, GAMMA_DOT, ROD_POSITION, ROD_VELOCITY, STROKE, HORIZONTAL_POSITION = range(8)
+STATE_SIZE = 8
 
 KERNEL_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
 """numba options of every compiled kernel: cached on disk, releasing the GIL, IEEE semantics."""
@@ -124,24 +138,31 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
 
 
 @njit(**KERNEL_OPTIONS)
-def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
-    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) with torque τ_γ on the core.
+def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos_a, alpha_rate, p):
+    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11.
 
-    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G, with
-    M11 = M22 = m_c r² − m_c R r c, M12 = m_c r², M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r²,
-    N21 = m_c R r φ̇² sin φ, G = m' g r sin φ; the determinant is always negative.
+    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G − K;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G − K − W, with
+    c = cos(φ + α), sn = sin(φ + α), M11 = M22 = m_c r² − m_c R r c, M12 = m_c r²,
+    M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r², N21 = m_c R r φ̇² sn, G = m' g r sin φ
+    (true vertical), K = m_c R r sn α' θ̇² (curvature) and W = (M_b + m') g R sin α (the weight
+    along the path). The determinant is always negative. ``sin_a``, ``cos_a``, ``alpha_rate``
+    are sin α, cos α and α' = dα/dθ (rad/rad) at the robot's X (`terrain.slope_terms`).
     """
     phi = theta + gamma
-    c = math.cos(phi)
-    sn = math.sin(phi)
+    cos_phi = math.cos(phi)
+    sin_phi = math.sin(phi)
+    c = cos_phi * cos_a - sin_phi * sin_a  # cos(φ + α): exactly cos φ on the flat plane
+    sn = sin_phi * cos_a + cos_phi * sin_a  # sin(φ + α)
     phi_dot = theta_dot + gamma_dot
     a = p[P_INERTIA_A]
     b = p[P_INERTIA_B]
     m11 = a - b * c  # = M22
     m21 = p[P_INERTIA_C] - 2.0 * b * c
-    grav = p[P_GRAVITY_TORQUE] * sn  # apparent mass, Eq. (22)
-    b1 = tau_gamma - grav  # row of γ
-    b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
+    grav = p[P_GRAVITY_TORQUE] * sin_phi  # apparent mass, Eq. (22)
+    curvature = b * sn * alpha_rate * theta_dot * theta_dot  # K, zero on the flat plane
+    weight = p[P_PATH_WEIGHT] * sin_a  # W, zero on the flat plane
+    b1 = tau_gamma - grav - curvature  # row of γ
+    b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight  # row of θ
     inv_det = 1.0 / (m11 * m11 - a * m21)
     theta_ddot = (b1 * m11 - a * b2) * inv_det
     gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
@@ -149,43 +170,84 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
 
 
 @njit(**KERNEL_OPTIONS)
-def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, p):
-    """(θ̈, γ̈) given the pressure at the core; the integrator's inner right-hand side.
+def normal_force(theta, theta_dot, gamma, gamma_dot, theta_ddot, gamma_ddot, sin_a, cos_a, alpha_rate, p):
+    """N (newtons), the ground's push on the carrier along the path's normal, docs/model.md §11 Contact.
+
+    N = (M_b + m_c) R² κ θ̇² + m_c r (φ̈ sin(φ + α) + φ̇² cos(φ + α)) + (M_b + m') g cos α,
+    with R² κ = R α'. The model holds while N ≥ 0.
+    """
+    phi = theta + gamma
+    cos_phi = math.cos(phi)
+    sin_phi = math.sin(phi)
+    c = cos_phi * cos_a - sin_phi * sin_a
+    sn = sin_phi * cos_a + cos_phi * sin_a
+    phi_dot = theta_dot + gamma_dot
+    core = p[P_CORE_MASS_ARM] * ((theta_ddot + gamma_ddot) * sn + phi_dot * phi_dot * c)
+    return p[P_CONTACT_INERTIA] * alpha_rate * theta_dot * theta_dot + core + p[P_ROBOT_WEIGHT] * cos_a
+
+
+@njit(**KERNEL_OPTIONS)
+def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, sin_a, cos_a,
+                        alpha_rate, p):
+    """(θ̈, γ̈) given the pressure at the core and the slope terms; the integrator's inner right-hand side.
 
     Within a stroke the pressure depends on time only (through the rod velocity), so the
     integrator evaluates it once per stage time and shares it between stages.
     """
     tau = torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p)
-    return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, p)
+    return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, sin_a, cos_a, alpha_rate, p)
 
 
 @njit(**KERNEL_OPTIONS)
-def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, p):
-    """(θ̈, γ̈) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6)."""
+def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a, alpha_rate, p):
+    """(θ̈, γ̈) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6) on the terrain (§11)."""
     p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
-    return body_derivatives_at(theta, theta_dot, gamma, gamma_dot, p_p, v_p, torque, p)
+    return body_derivatives_at(theta, theta_dot, gamma, gamma_dot, p_p, v_p, torque, sin_a, cos_a, alpha_rate, p)
+
+
+@njit(**KERNEL_OPTIONS)
+def contact_force_at(theta, theta_dot, gamma, gamma_dot, x, rod_velocity, stroke, torque, p, terrain):
+    """N (newtons) of one robot at X = ``x`` (m) on its terrain row, under motor torque ``torque`` (N·m)."""
+    sin_a, cos_a, alpha_rate = slope_terms(x, terrain, p[P_BODY_RADIUS])
+    thdd, gadd = body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a,
+                                  alpha_rate, p)
+    return normal_force(theta, theta_dot, gamma, gamma_dot, thdd, gadd, sin_a, cos_a, alpha_rate, p)
 
 
 # -- batched public API -----------------------------------------------------------
 
 
 def as_batch(state: np.ndarray, torque, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(states (N, 7), torques (N,), kernel parameter matrix (N, K))`` as contiguous float64 arrays."""
+    """``(states (N, 8), torques (N,), kernel parameter matrix (N, K))`` as contiguous float64 arrays."""
     state = np.ascontiguousarray(np.atleast_2d(np.asarray(state, dtype=np.float64)))
     if state.shape[-1] != STATE_SIZE:
-        raise ValueError(f"state must have {STATE_SIZE} columns (θ, θ̇, γ, γ̇, D_L, V_L, s), got shape {state.shape}")
+        raise ValueError(f"state must have {STATE_SIZE} columns (θ, θ̇, γ, γ̇, D_L, V_L, s, X), got shape {state.shape}")
     n = state.shape[0]
     torque = np.ascontiguousarray(np.broadcast_to(np.asarray(torque, dtype=np.float64), (n,)))
     return state, torque, params_matrix(params, n)
 
 
+def terrain_rows(terrain, n: int) -> np.ndarray:
+    """The (n, width) kernel rows of ``terrain``: a `Terrain` (or anything `Terrain.coerce` takes) for every
+    robot, or a sequence of n of them."""
+    if terrain is None or isinstance(terrain, (Terrain, str, Mapping)):
+        row = Terrain.coerce(terrain).row()
+        return np.ascontiguousarray(np.broadcast_to(row, (n, row.size)))
+    terrains = [Terrain.coerce(t) for t in terrain]
+    if len(terrains) != n:
+        raise ValueError(f"got {len(terrains)} terrains for a batch of {n} states")
+    return terrain_matrix(terrains)
+
+
 @njit(**KERNEL_OPTIONS)
-def _derivatives_kernel(state, torque, p, out):
+def _derivatives_kernel(state, torque, p, terrains, out):
     for i in range(state.shape[0]):
         s = state[i]
         row = p[i]
+        sin_a, cos_a, alpha_rate = slope_terms(s[HORIZONTAL_POSITION], terrains[i], row[P_BODY_RADIUS])
         thdd, gadd = body_derivatives(
-            s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[ROD_VELOCITY], s[STROKE], torque[i], row
+            s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[ROD_VELOCITY], s[STROKE], torque[i], sin_a, cos_a,
+            alpha_rate, row,
         )
         out[i, 0] = s[THETA_DOT]
         out[i, 1] = thdd
@@ -193,23 +255,41 @@ def _derivatives_kernel(state, torque, p, out):
         out[i, 3] = gadd
         out[i, 4] = s[ROD_VELOCITY]
         out[i, 5] = s[STROKE] * row[P_ROD_GAIN] * abs(torque[i])  # Eq. (8), |T_m| drives the pump
+        out[i, 6] = row[P_BODY_RADIUS] * s[THETA_DOT] * cos_a  # X' = R θ̇ cos α, docs/model.md §11
 
 
-def derivatives(state, torque, params: FluidRollParams) -> np.ndarray:
+def derivatives(state, torque, params: FluidRollParams, terrain=None) -> np.ndarray:
     """Time derivatives of the continuous state, batch-first.
 
     Args:
-        state: (N, 7) or (7,) array of (θ, θ̇, γ, γ̇, D_L, V_L, s); the stroke s is discrete
+        state: (N, 8) or (8,) array of (θ, θ̇, γ, γ̇, D_L, V_L, s, X); the stroke s is discrete
             and has no derivative.
         torque: motor torque T_m (N·m), scalar or (N,).
         params: a `FluidRollParams`, or a sequence of N of them.
+        terrain: a `Terrain` (default flat) for every row, or a sequence of N of them.
 
     Returns:
-        (N, 6) array of (θ̇, θ̈, γ̇, γ̈, V_L, V̇_L) in rad/s, rad/s², m/s, m/s².
+        (N, 7) array of (θ̇, θ̈, γ̇, γ̈, V_L, V̇_L, Ẋ) in rad/s, rad/s², m/s, m/s², m/s.
     """
     state, torque, p = as_batch(state, torque, params)
-    out = np.empty((state.shape[0], 6))
-    _derivatives_kernel(state, torque, np.ascontiguousarray(p), out)
+    out = np.empty((state.shape[0], 7))
+    _derivatives_kernel(state, torque, np.ascontiguousarray(p), terrain_rows(terrain, state.shape[0]), out)
+    return out
+
+
+@njit(**KERNEL_OPTIONS)
+def _normal_forces_kernel(state, torque, p, terrains, out):
+    for i in range(state.shape[0]):
+        s = state[i]
+        out[i] = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[HORIZONTAL_POSITION],
+                                  s[ROD_VELOCITY], s[STROKE], torque[i], p[i], terrains[i])
+
+
+def normal_forces(state, torque, params: FluidRollParams, terrain=None) -> np.ndarray:
+    """N (newtons) of each row of ``state`` under motor torque ``torque`` (N·m) on ``terrain``, docs/model.md §11."""
+    state, torque, p = as_batch(state, torque, params)
+    out = np.empty(state.shape[0])
+    _normal_forces_kernel(state, torque, np.ascontiguousarray(p), terrain_rows(terrain, state.shape[0]), out)
     return out
 
 
@@ -224,22 +304,29 @@ def core_torque(state, torque, params: FluidRollParams) -> np.ndarray:
     )
 
 
-def energy(state, params: FluidRollParams) -> np.ndarray:
-    """Mechanical energy E_k + m' g r (1 − cos φ) of carrier and core (J), Eqs. (2)–(3)."""
+def energy(state, params: FluidRollParams, terrain=None) -> np.ndarray:
+    """Mechanical energy T + V of carrier and core (J), Eqs. (2)–(3) on a terrain (docs/model.md §11).
+
+    T = ½ (M_b R² + I_b) θ̇² + ½ m_c |V_c|², the core's velocity V_c = R θ̇ (cos α, sin α) + r φ̇ (−cos φ, sin φ);
+    V = (M_b + m') g h(X) + m' g r (1 − cos φ), zero with the core at the bottom on the flat plane.
+    """
     state = np.atleast_2d(np.asarray(state, dtype=np.float64))
     p = params
-    th, thd, ga, gad = (state[:, k] for k in (THETA, THETA_DOT, GAMMA, GAMMA_DOT))
+    th, thd, ga, gad, x = (state[:, k] for k in (THETA, THETA_DOT, GAMMA, GAMMA_DOT, HORIZONTAL_POSITION))
+    h, dh, _ = np.moveaxis(path_profiles(terrain_rows(terrain, state.shape[0]), x[:, None])[:, 0], -1, 0)
+    cos_a = 1.0 / np.sqrt(1.0 + dh * dh)
+    sin_a = dh * cos_a
     phi = th + ga
     phid = thd + gad
-    vy = p.body_radius * thd - p.pipe_radius * phid * np.cos(phi)
-    vz = p.pipe_radius * phid * np.sin(phi)
+    vy = p.body_radius * thd * cos_a - p.pipe_radius * phid * np.cos(phi)
+    vz = p.body_radius * thd * sin_a + p.pipe_radius * phid * np.sin(phi)
     kinetic = 0.5 * (p.body_mass * p.body_radius**2 + p.body_inertia) * thd**2 + 0.5 * p.core_mass * (vy**2 + vz**2)
     potential = p.apparent_core_mass * p.gravity * p.pipe_radius * (1.0 - np.cos(phi))
-    return kinetic + potential
+    return kinetic + potential + (p.body_mass + p.apparent_core_mass) * p.gravity * h
 
 
 def rest_state(n: int | None = None) -> np.ndarray:
-    """The paper's initial state: carrier at rest, core at the bottom, rod at rest at 0, stroke +1."""
+    """The paper's initial state: carrier at rest at X = 0, core at the bottom, rod at rest at 0, stroke +1."""
     s = np.zeros(STATE_SIZE)
     s[STROKE] = 1.0
     return s if n is None else np.tile(s, (n, 1))

@@ -5,7 +5,8 @@ motion, Eq. (8), is then an exact quadratic in time, so each stroke reversal
 instant has a closed form: the integrator splits the control step there,
 applies the reversal (D_L to the end, V_L := 0, s := −s) and goes on. Between
 reversals the rod velocity is known exactly and only the rolling body's four
-states are integrated numerically:
+states, and the centre's horizontal position X on its terrain (docs/model.md §11),
+are integrated numerically:
 
 * ``"rk4"``: classical Runge–Kutta with substeps of at most ``h_max`` (default
   2.5 ms, 8 substeps per 20 ms step). Serves the default model.
@@ -31,6 +32,7 @@ from numba import njit
 from .dynamics import (
     GAMMA,
     GAMMA_DOT,
+    HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
     ROD_POSITION,
     ROD_VELOCITY,
@@ -41,12 +43,17 @@ from .dynamics import (
     as_batch,
     body_derivatives,
     body_derivatives_at,
+    contact_force_at,
+    normal_force,
     pressure_at_core,
+    terrain_rows,
 )
-from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 from .settings import IntegratorSettings
+from .terrain import T_CHECK_CONTACT, slope_terms
 
-__all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time"]
+__all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "LOST_CONTACT",
+           "FAILED"]
 
 _RK4, _DOPRI5 = 1, 2  # method codes of `IntegratorSettings.code` (0 is "auto")
 
@@ -76,48 +83,63 @@ def _sector(phi):
 
 
 @njit(**KERNEL_OPTIONS)
-def _rk4_segment(th, thd, ga, gad, v0, dv, torque, stroke, duration, h_max, p):
-    """Integrate the body state (θ, θ̇, γ, γ̇) over ``duration`` (s) with RK4.
+def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p, terrain, check):
+    """Integrate the body state (θ, θ̇, γ, γ̇) and the position X over ``duration`` (s) with RK4.
 
     The rod velocity is v0 + dv·t over the segment, so the pressure at the core is a
     function of time alone: it is evaluated once per stage time (start, middle, end of each
-    substep) and shared. Returns the new (θ, θ̇, γ, γ̇) and the number of top passes. It works
+    substep) and shared. The slope terms come from the terrain row at each stage's X
+    (docs/model.md §11). Returns the new (θ, θ̇, γ, γ̇, X), the number of top passes and, if
+    ``check``, the lowest normal force at the substeps' starts (N; +inf otherwise). It works
     on scalars only: no memory is allocated, so threads stepping robots never contend.
     """
     n = max(1, int(math.ceil(duration / h_max - 1e-9)))
     h = duration / n
     sector = _sector(th + ga)
     passes = 0
+    lowest = math.inf
+    radius = p[P_BODY_RADIUS]
     pa, fa = pressure_at_core(torque, v0, stroke, p)
     for k in range(n):
         t0 = k * h
         pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
         pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
-        a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, p)
+        s1, c1, r1 = slope_terms(x, terrain, radius)
+        a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
+        if check:
+            lowest = min(lowest, normal_force(th, thd, ga, gad, a1, b1, s1, c1, r1, p))
+        x1 = radius * thd * c1  # X' = R θ̇ cos α
         th2 = th + 0.5 * h * thd
         thd2 = thd + 0.5 * h * a1
         ga2 = ga + 0.5 * h * gad
         gad2 = gad + 0.5 * h * b1
-        a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, p)
+        s2, c2, r2 = slope_terms(x + 0.5 * h * x1, terrain, radius)
+        a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
+        x2 = radius * thd2 * c2
         th3 = th + 0.5 * h * thd2
         thd3 = thd + 0.5 * h * a2
         ga3 = ga + 0.5 * h * gad2
         gad3 = gad + 0.5 * h * b2
-        a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, p)
+        s3, c3, r3 = slope_terms(x + 0.5 * h * x2, terrain, radius)
+        a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
+        x3 = radius * thd3 * c3
         th4 = th + h * thd3
         thd4 = thd + h * a3
         ga4 = ga + h * gad3
         gad4 = gad + h * b3
-        a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, p)
+        s4, c4, r4 = slope_terms(x + h * x3, terrain, radius)
+        a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
+        x4 = radius * thd4 * c4
         th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
         ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
         thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        x = x + h / 6.0 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
         pa, fa = pb, fb
         new_sector = _sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
-    return th, thd, ga, gad, passes
+    return th, thd, ga, gad, x, passes, lowest
 
 
 # Dormand–Prince 5(4) coefficients.
@@ -135,16 +157,21 @@ _E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 
 
 
 @njit(**KERNEL_OPTIONS)
-def _f(y, v, stroke, torque, p, out):
-    a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, p)
+def _f(y, v, stroke, torque, p, terrain, out):
+    """Derivatives of y = (θ, θ̇, γ, γ̇, X) into ``out``; returns the slope terms used (sin α, cos α, α')."""
+    sin_a, cos_a, alpha_rate = slope_terms(y[4], terrain, p[P_BODY_RADIUS])
+    a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, sin_a, cos_a, alpha_rate, p)
     out[0] = y[1]
     out[1] = a
     out[2] = y[3]
     out[3] = b
+    out[4] = p[P_BODY_RADIUS] * y[1] * cos_a  # X' = R θ̇ cos α
+    return sin_a, cos_a, alpha_rate
 
 
 @njit(**KERNEL_OPTIONS)
 def _scaled_rms(e, y0, y1, rtol, atol):
+    """The error norm of the body states (θ, θ̇, γ, γ̇); X follows θ and is not part of the step control."""
     acc = 0.0
     for i in range(4):
         sc = atol + rtol * max(abs(y0[i]), abs(y1[i]))
@@ -153,13 +180,19 @@ def _scaled_rms(e, y0, y1, rtol, atol):
 
 
 @njit(**KERNEL_OPTIONS)
-def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
-    """Integrate ``y`` over ``duration`` (s) with adaptive Dormand–Prince 5(4); returns top passes."""
-    k = np.empty((7, 4))
-    ytmp = np.empty(4)
-    ynew = np.empty(4)
-    err = np.empty(4)
-    _f(y, v0, stroke, torque, p, k[0])
+def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain, check):
+    """Integrate ``y`` = (θ, θ̇, γ, γ̇, X) over ``duration`` (s) with adaptive Dormand–Prince 5(4).
+
+    Returns the top passes and, if ``check``, the lowest normal force at the accepted steps (N).
+    """
+    k = np.empty((7, 5))
+    ytmp = np.empty(5)
+    ynew = np.empty(5)
+    err = np.empty(5)
+    lowest = math.inf
+    sa, ca, ra = _f(y, v0, stroke, torque, p, terrain, k[0])
+    if check:
+        lowest = min(lowest, normal_force(y[0], y[1], y[2], y[3], k[0, 1], k[0, 3], sa, ca, ra, p))
     # Initial step size, Hairer–Nørsett–Wanner II.4.
     d0 = 0.0
     d1 = 0.0
@@ -171,9 +204,9 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
     d1 = math.sqrt(d1 / 4.0)
     h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h = min(h, duration)
-    for i in range(4):
+    for i in range(5):
         ytmp[i] = y[i] + h * k[0, i]
-    _f(ytmp, v0 + dv * h, stroke, torque, p, k[1])
+    _f(ytmp, v0 + dv * h, stroke, torque, p, terrain, k[1])
     d2 = 0.0
     for i in range(4):
         sc = atol + rtol * abs(y[i])
@@ -193,15 +226,15 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
         else:
             last = False
         for s in range(1, 7):
-            for i in range(4):
+            for i in range(5):
                 acc = y[i]
                 for j in range(s):
                     acc += h * _A[s][j] * k[j, i]
                 ytmp[i] = acc
             if s == 6:
-                for i in range(4):
+                for i in range(5):
                     ynew[i] = ytmp[i]
-            _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, k[s])
+            sa, ca, ra = _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, terrain, k[s])
         for i in range(4):
             e = 0.0
             for j in range(7):
@@ -212,9 +245,11 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
             en = 1e10
         if en <= 1.0:
             t = duration if last else t + h
-            for i in range(4):
+            for i in range(5):
                 y[i] = ynew[i]
                 k[0, i] = k[6, i]  # first same as last
+            if check:  # stage 7 was evaluated at the new state
+                lowest = min(lowest, normal_force(y[0], y[1], y[2], y[3], k[0, 1], k[0, 3], sa, ca, ra, p))
             new_sector = _sector(y[0] + y[2])
             passes += abs(new_sector - sector)
             sector = new_sector
@@ -222,11 +257,11 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p):
         else:
             factor = max(0.2, 0.9 * en ** -0.2)
         h = h * factor
-        if not h > 1e-14 or not math.isfinite(y[0] + y[1] + y[2] + y[3]):
+        if not h > 1e-14 or not math.isfinite(y[0] + y[1] + y[2] + y[3] + y[4]):
             # Step size collapsed or the state blew up: leave a non-finite state for the caller to report.
             y[1] = math.nan
-            return passes
-    return passes
+            return passes, lowest
+    return passes, lowest
 
 
 BLOW_UP_RATE = 1e4
@@ -236,25 +271,35 @@ MAX_SEGMENTS = 1_000_000
 """Most integration segments (stretches between stroke reversals) in one control step; a step
 that needs more (a stroke of atoms, a rod of no mass) fails rather than end short of ``dt``."""
 
+FAILED = -1
+"""What `advance_one` returns when the integration failed (non-finite or exploding state)."""
+LOST_CONTACT = -2
+"""What `advance_one` returns when the normal force turned negative (docs/model.md §11 Contact)."""
+
 
 @njit(**KERNEL_OPTIONS)
-def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
-    """Advance one robot's state (length-7 array, in place) by ``dt`` seconds at constant ``torque``.
+def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol):
+    """Advance one robot's state (length-8 array, in place) by ``dt`` seconds at constant ``torque``.
 
-    Returns the number of times the core passed over the top of the pipe, or −1 if the
-    integration produced a non-finite state or a rate above `BLOW_UP_RATE`, or could not
-    reach ``dt`` within `MAX_SEGMENTS` stroke reversals; the state is then left exactly as it was.
+    ``terrain`` is the robot's terrain row (`terrain.Terrain.row`). Returns the number of times
+    the core passed over the top of the pipe; `FAILED` if the integration produced a non-finite
+    state or a rate above `BLOW_UP_RATE`, or could not reach ``dt`` within `MAX_SEGMENTS` stroke
+    reversals; `LOST_CONTACT` if the terrain asks for the contact check and the normal force was
+    negative at a substep or at the end. In both cases the state is left exactly as it was.
     """
     if method == 0:
         method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
     accel = p[P_ROD_GAIN] * abs(torque)
     stroke_length = p[P_STROKE_LENGTH]
+    check = terrain[T_CHECK_CONTACT] > 0.5
     th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
+    x = state[HORIZONTAL_POSITION]
     d = state[ROD_POSITION]
     v = state[ROD_VELOCITY]
     s = state[STROKE]
     remaining = dt
     passes = 0
+    lowest = math.inf
     for _ in range(MAX_SEGMENTS):
         if remaining <= 0.0:
             break
@@ -263,12 +308,14 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         seg = t_rev if reverses else remaining
         if seg > 0.0:
             if method == _DOPRI5:
-                y = np.array((th, thd, ga, gad))
-                passes += _dopri5_segment(y, v, s * accel, torque, s, seg, rtol, atol, p)
-                th, thd, ga, gad = y[0], y[1], y[2], y[3]
+                y = np.array((th, thd, ga, gad, x))
+                k, low = _dopri5_segment(y, v, s * accel, torque, s, seg, rtol, atol, p, terrain, check)
+                th, thd, ga, gad, x = y[0], y[1], y[2], y[3], y[4]
             else:
-                th, thd, ga, gad, k = _rk4_segment(th, thd, ga, gad, v, s * accel, torque, s, seg, h_max, p)
-                passes += k
+                th, thd, ga, gad, x, k, low = _rk4_segment(th, thd, ga, gad, x, v, s * accel, torque, s, seg, h_max,
+                                                           p, terrain, check)
+            passes += k
+            lowest = min(lowest, low)
         if reverses:
             d = stroke_length if s > 0.0 else 0.0  # the cylinder stops to switch cycles
             v = 0.0
@@ -279,9 +326,13 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
         remaining -= seg
         if not math.isfinite(thd):
             break
-    finite = math.isfinite(th) and math.isfinite(ga)
+    finite = math.isfinite(th) and math.isfinite(ga) and math.isfinite(x)
     if not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0:
-        return -1
+        return FAILED
+    if check:
+        lowest = min(lowest, contact_force_at(th, thd, ga, gad, x, v, s, torque, p, terrain))
+        if not lowest >= 0.0:
+            return LOST_CONTACT
     state[THETA] = th
     state[THETA_DOT] = thd
     state[GAMMA] = ga
@@ -289,13 +340,14 @@ def advance_one(state, torque, dt, p, method, h_max, rtol, atol):
     state[ROD_POSITION] = d
     state[ROD_VELOCITY] = v
     state[STROKE] = s
+    state[HORIZONTAL_POSITION] = x
     return passes
 
 
 @njit(**KERNEL_OPTIONS)
-def _advance_rows(states, torques, p, passes, dt, method, h_max, rtol, atol):
+def _advance_rows(states, torques, p, terrains, passes, dt, method, h_max, rtol, atol):
     for i in range(states.shape[0]):
-        passes[i] = advance_one(states[i], torques[i], dt, p[i], method, h_max, rtol, atol)
+        passes[i] = advance_one(states[i], torques[i], dt, p[i], terrains[i], method, h_max, rtol, atol)
 
 
 def _worker_count() -> int:
@@ -348,44 +400,50 @@ def run_rows(kernel, rows: tuple, scalars: tuple, parallel: bool | None = None) 
 
 
 def advance_inplace(states, torques, dt, param_matrix, passes, settings: IntegratorSettings | None = None,
-                    parallel=None):
+                    parallel=None, terrains=None):
     """Advance a batch of states in place by ``dt`` s.
 
     Args:
-        states: (N, 7) C-contiguous float64 array, updated in place.
+        states: (N, 8) C-contiguous float64 array, updated in place.
         torques: (N,) float64 motor torques (N·m), held over the step.
         dt: control step (s).
         param_matrix: (N, K) float64 kernel parameters (see `kernel_parameters.params_matrix`).
-        passes: (N,) int64 array that receives the number of top passes per robot, or −1 where
-            the integration failed (that robot's state is then unchanged).
+        passes: (N,) int64 array that receives the number of top passes per robot, or `FAILED` /
+            `LOST_CONTACT` where the step was refused (that robot's state is then unchanged).
         settings: the `IntegratorSettings` (None: the defaults).
         parallel: split the batch over one thread per core (True) or not (False); by default
             only for N ≥ `PARALLEL_THRESHOLD` on a machine with several cores.
+        terrains: (N, width) float64 terrain rows (see `dynamics.terrain_rows`); None: the flat plane.
     """
     settings = settings or IntegratorSettings()
+    if terrains is None:
+        terrains = terrain_rows(None, states.shape[0])
     run_rows(
-        _advance_rows, (states, torques, param_matrix, passes),
+        _advance_rows, (states, torques, param_matrix, terrains, passes),
         (dt, settings.code, settings.h_max, settings.rtol, settings.atol), parallel,
     )
 
 
-def advance(state, torque, dt, params, settings: IntegratorSettings | None = None):
+def advance(state, torque, dt, params, settings: IntegratorSettings | None = None, terrain=None):
     """Pure form of `advance_inplace`: the state after ``dt`` seconds of constant ``torque``.
 
     Args:
-        state: (N, 7) or (7,) state (θ, θ̇, γ, γ̇, D_L, V_L, s).
+        state: (N, 8) or (8,) state (θ, θ̇, γ, γ̇, D_L, V_L, s, X).
         torque: motor torque T_m (N·m), scalar or (N,).
         dt: duration (s) > 0.
         params: a `FluidRollParams`, or a sequence of N of them.
+        terrain: a `Terrain` for every row (default the flat plane), or a sequence of N of them.
 
     Returns:
-        ``(new_state, top_passes)``: the (N, 7) state and the (N,) number of times each core
-        passed over the top of the pipe (−1 where the integration failed and the state was kept).
+        ``(new_state, top_passes)``: the (N, 8) state and the (N,) number of times each core
+        passed over the top of the pipe (`FAILED` or `LOST_CONTACT` where the step was refused
+        and the state was kept).
     """
     single = np.ndim(state) == 1
     states, torques, p = as_batch(state, torque, params)
     states = states.copy()
     passes = np.zeros(states.shape[0], dtype=np.int64)
-    advance_inplace(states, torques, float(dt), np.ascontiguousarray(p), passes, settings)
+    advance_inplace(states, torques, float(dt), np.ascontiguousarray(p), passes, settings,
+                    terrains=terrain_rows(terrain, states.shape[0]))
     assert states.shape[1] == STATE_SIZE
     return (states[0], passes[0]) if single else (states, passes)

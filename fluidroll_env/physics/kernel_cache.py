@@ -15,7 +15,7 @@ import glob
 import hashlib
 import os
 
-KERNEL_SOURCES = ("kernel_parameters.py", "dynamics.py", "integrate.py", "simulator.py", "observation.py")
+KERNEL_SOURCES = ("kernel_parameters.py", "terrain.py", "dynamics.py", "integrate.py", "simulator.py", "observation.py")
 """The files that define compiled kernels or the constants they read, in this folder."""
 STAMP_NAME = "kernels.sha256"
 

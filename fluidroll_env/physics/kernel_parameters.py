@@ -45,7 +45,11 @@ P_IL_SPEED_EXTEND = 24  # V_il / V_cl = A_cl / A_il while extending
 P_IL_SPEED_RETRACT = 25  # the same while retracting
 P_PIPE_SPEED_EXTEND = 26  # V_p / V_cl = A_cl / A_c while extending
 P_PIPE_SPEED_RETRACT = 27  # the same while retracting
-N_KERNEL_PARAMETERS = 28
+P_PATH_WEIGHT = 28  # (M_b + m') g R (N·m): the weight along the path per unit sin α, docs/model.md §11
+P_CONTACT_INERTIA = 29  # (M_b + m_c) R (kg·m): the normal force's curvature term per α' θ̇², §11 Contact
+P_CORE_MASS_ARM = 30  # m_c r (kg·m)
+P_ROBOT_WEIGHT = 31  # (M_b + m') g (N)
+N_KERNEL_PARAMETERS = 32
 """Length of the kernel parameter vector."""
 
 
@@ -87,6 +91,11 @@ def kernel_parameters(params: FluidRollParams) -> np.ndarray:
     v[P_IL_SPEED_RETRACT] = p.cylinder_area_retract / p.injection_line_area
     v[P_PIPE_SPEED_EXTEND] = p.cylinder_area_extend / a_c
     v[P_PIPE_SPEED_RETRACT] = p.cylinder_area_retract / a_c
+    weight = (p.body_mass + p.apparent_core_mass) * g
+    v[P_PATH_WEIGHT] = weight * big_r
+    v[P_CONTACT_INERTIA] = (p.body_mass + m_c) * big_r
+    v[P_CORE_MASS_ARM] = m_c * r
+    v[P_ROBOT_WEIGHT] = weight
     if np.isnan(v).any():  # an index constant without its entry
         raise AssertionError(f"kernel parameter entries {np.flatnonzero(np.isnan(v)).tolist()} were not filled")
     v.setflags(write=False)

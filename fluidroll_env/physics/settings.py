@@ -1,7 +1,7 @@
 """The settings of a FluidRoll environment that are not physical parameters of the robot.
 
 `EnvSettings` is the one place where the env options (the control step, the torque scale,
-the torque cost, the start noise, the integrator) are defined, defaulted and validated. The
+the torque cost, the start noise, the integrator, the terrain) are defined, defaulted and validated. The
 single env, the vector env, the SB3 adapter, the simulator and the planners all take one
 `EnvSettings` value; ``gym.make(id, dt=0.01)`` builds it from keyword arguments with
 `EnvSettings.from_kwargs`. `IntegratorSettings` is its nested value for the integrator.
@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .terrain import Terrain
 
 __all__ = ["EnvSettings", "IntegratorSettings", "INTEGRATOR_METHODS", "RUNTIME_SETTABLE", "check_number"]
 
@@ -96,6 +98,9 @@ class EnvSettings:
     ``ctrl_cost_weight``  reward per s      0.0        weight of the torque cost −w a² dt of the distance task
     ``reset_noise_scale`` rad, rad/s        0.05       half-width of the uniform start noise on φ, θ̇ and γ̇
     ``integrator``        –                 "auto"     an `IntegratorSettings` (or a dict of its fields)
+    ``terrain``           –                 flat       the `Terrain` under the robot (or a dict such as
+                                                       ``{"slope": 0.1}``), docs/model.md §11; tasks that
+                                                       draw their own terrain refuse any other than flat
     ===================== ================= ========== =========================================================
 
     Every env class takes these as keyword arguments (``gym.make("FluidRoll-v0", dt=0.01)``) or
@@ -108,6 +113,7 @@ class EnvSettings:
     ctrl_cost_weight: float = 0.0
     reset_noise_scale: float = 0.05
     integrator: IntegratorSettings = field(default_factory=IntegratorSettings)
+    terrain: Terrain = field(default_factory=Terrain.flat)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dt", check_number("dt", self.dt))
@@ -115,6 +121,7 @@ class EnvSettings:
         for name in ("ctrl_cost_weight", "reset_noise_scale"):
             object.__setattr__(self, name, check_number(name, getattr(self, name), inclusive=True))
         object.__setattr__(self, "integrator", IntegratorSettings.coerce(self.integrator))
+        object.__setattr__(self, "terrain", Terrain.coerce(self.terrain))
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -148,8 +155,11 @@ class EnvSettings:
         return self.from_kwargs(self, **changes)
 
     def to_dict(self) -> dict:
-        """The settings as plain values (the integrator as a dict), for configs and JSON."""
-        return dataclasses.asdict(self)
+        """The settings as plain values (the integrator and the terrain as dicts), for configs and JSON."""
+        out = {f: getattr(self, f) for f in self.field_names()}
+        out["integrator"] = dataclasses.asdict(self.integrator)
+        out["terrain"] = self.terrain.to_dict()
+        return out
 
 
 RUNTIME_SETTABLE = ("max_torque", "ctrl_cost_weight", "reset_noise_scale")

@@ -1,7 +1,7 @@
 """The batched simulator: N robots stepped together through the compiled integrator.
 
-`FluidRollSimulator` owns the whole state of N robots (physical state, parameters, clock,
-counters, and the task variables of whoever drives it), steps them under zero-order-hold
+`FluidRollSimulator` owns the whole state of N robots (physical state, parameters, terrain,
+clock, counters, and the task variables of whoever drives it), steps them under zero-order-hold
 torques, and can `snapshot`, `restore` and `clone` that state, so that planners and
 estimators step exact copies of an episode without a private copy of the simulator. It
 knows nothing of tasks, rewards or observations: the env layer builds those on top.
@@ -18,30 +18,33 @@ from numba import njit
 from .dynamics import (
     GAMMA,
     GAMMA_DOT,
+    HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
     ROD_POSITION,
     ROD_VELOCITY,
     STROKE,
     THETA,
     THETA_DOT,
+    contact_force_at,
     rest_state,
 )
-from .integrate import advance_one, run_rows
+from .integrate import LOST_CONTACT, advance_one, run_rows
 from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
 from .settings import EnvSettings
+from .terrain import Terrain, path_shape
 
 __all__ = ["FluidRollSimulator", "Snapshot"]
 
 
 @njit(**KERNEL_OPTIONS)
-def _step_rows(states, actions, params, passes, prev_theta, time, circulations, motor_torque,
+def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque,
                max_torque, dt, method, h_max, rtol, atol):
     """One control step of every robot, with its bookkeeping (the simulator's inner loop)."""
     for i in range(states.shape[0]):
         prev_theta[i] = states[i, THETA]
         torque = actions[i] * max_torque
-        k = advance_one(states[i], torque, dt, params[i], method, h_max, rtol, atol)
+        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol)
         passes[i] = k
         motor_torque[i] = torque
         if k >= 0:  # a failed step is undone: the clock and the counter stay
@@ -49,14 +52,38 @@ def _step_rows(states, actions, params, passes, prev_theta, time, circulations, 
             circulations[i] += k
 
 
+@njit(**KERNEL_OPTIONS)
+def _ground_rows(states, torques, params, terrains, out):
+    """Height h(X) (m), slope angle α (rad) and normal force N (N) of every robot, docs/model.md §11."""
+    for i in range(states.shape[0]):
+        s = states[i]
+        x = s[HORIZONTAL_POSITION]
+        h, dh, _ = path_shape(x, terrains[i])
+        out[i, 0] = h
+        out[i, 1] = math.atan(dh)
+        out[i, 2] = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
+                                     torques[i], params[i], terrains[i])
+
+
+def _padded(rows: np.ndarray, width: int) -> np.ndarray:
+    """Terrain rows widened with zeros to ``width`` columns (unused knots are never read)."""
+    if rows.shape[1] == width:
+        return rows
+    out = np.zeros((rows.shape[0], width))
+    out[:, : rows.shape[1]] = rows
+    return out
+
+
 @dataclass(frozen=True)
 class Snapshot:
     """A copy of the whole state of some robots of a `FluidRollSimulator`, one row per robot.
 
-    ``states`` (n, 7) physical state in the column order of `dynamics`; ``time`` (n,) s since
+    ``states`` (n, 8) physical state in the column order of `dynamics`; ``time`` (n,) s since
     the episode started; ``motor_torque`` (n,) N·m of the last step; ``circulations`` (n,)
     passes over the top; ``task_state`` (n, k) the task variables; ``param_matrix`` (n, K) and
-    ``row_params`` the parameters of each robot (they differ under domain randomisation).
+    ``row_params`` the parameters of each robot (they differ under domain randomisation);
+    ``terrain_rows`` (n, width) and ``row_terrains`` the terrain of each robot (tasks may draw
+    one per episode).
     """
 
     states: np.ndarray
@@ -65,9 +92,11 @@ class Snapshot:
     circulations: np.ndarray
     task_state: np.ndarray
     param_matrix: np.ndarray
+    terrain_rows: np.ndarray
     row_params: tuple
+    row_terrains: tuple
 
-    _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix")
+    _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix", "terrain_rows")
 
     def __len__(self) -> int:
         return self.states.shape[0]
@@ -75,14 +104,18 @@ class Snapshot:
     def take(self, index) -> Snapshot:
         """The rows ``index`` (integers), e.g. an episode's start repeated for a population of plans."""
         index = np.asarray(index, dtype=np.int64).reshape(-1)
-        return Snapshot(*(getattr(self, f)[index] for f in self._ARRAYS), tuple(self.row_params[i] for i in index))
+        return Snapshot(*(getattr(self, f)[index] for f in self._ARRAYS), tuple(self.row_params[i] for i in index),
+                        tuple(self.row_terrains[i] for i in index))
 
     @classmethod
     def concatenate(cls, parts) -> Snapshot:
         """The rows of several snapshots, one after the other."""
         parts = list(parts)
-        arrays = [np.concatenate([getattr(p, f) for p in parts]) for f in cls._ARRAYS]
-        return cls(*arrays, tuple(params for p in parts for params in p.row_params))
+        width = max(p.terrain_rows.shape[1] for p in parts)
+        arrays = [np.concatenate([_padded(p.terrain_rows, width) if f == "terrain_rows" else getattr(p, f)
+                                  for p in parts]) for f in cls._ARRAYS]
+        return cls(*arrays, tuple(params for p in parts for params in p.row_params),
+                   tuple(t for p in parts for t in p.row_terrains))
 
     def key(self, row: int = 0) -> bytes:
         """Bytes that identify row ``row``'s full state (a plan from it is valid for exactly that state)."""
@@ -96,13 +129,17 @@ class FluidRollSimulator:
         num_robots: batch size N.
         params: the nominal `FluidRollParams` (or a mapping of field overrides), shared by all
             robots until `set_row_params` gives one robot its own (domain randomisation).
-        settings: the `EnvSettings` (control step, torque scale, integrator, ...).
+        settings: the `EnvSettings` (control step, torque scale, integrator, terrain, ...); the
+            terrain of ``settings`` is every robot's until `set_row_terrain` gives one its own.
         task_state_size: number of per-robot task variables the simulator stores for its driver.
 
-    Attributes (arrays with one row per robot): ``states`` (N, 7) float64 in the column
-    order of `fluidroll_env.physics.dynamics`; ``time`` (s); ``motor_torque`` (N·m) of the last
-    step; ``circulations``, passes over the top since the episode started; ``prev_theta``, θ
-    before the last step (rad); ``task_state`` (N, k), the task variables.
+    Attributes (arrays with one row per robot): ``states`` (N, 8) float64 in the column
+    order of `fluidroll_env.physics.dynamics` (the last column is X, the centre's horizontal
+    position, m); ``time`` (s); ``motor_torque`` (N·m) of the last step; ``circulations``, passes
+    over the top since the episode started; ``prev_theta``, θ before the last step (rad);
+    ``task_state`` (N, k), the task variables; ``terrain_rows`` (N, width), the kernel rows of
+    each robot's terrain; ``lost_contact``, the robots whose last step was refused because the
+    carrier would have left the ground (docs/model.md §11).
     """
 
     def __init__(self, num_robots: int, params=None, settings: EnvSettings | None = None, task_state_size: int = 0):
@@ -115,6 +152,10 @@ class FluidRollSimulator:
             raise ValueError(f"settings must be an EnvSettings, got {self.settings!r}")
         self.row_params = [self.params] * n
         self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
+        terrain = self.settings.terrain
+        terrain.check_radius(self.params.body_radius)
+        self.row_terrains = [terrain] * n
+        self.terrain_rows = np.tile(terrain.row(), (n, 1))
         self.states = rest_state(n)
         self.time = np.zeros(n)
         self.motor_torque = np.zeros(n)
@@ -128,13 +169,28 @@ class FluidRollSimulator:
         """(N,) rolling radius R of each robot (m)."""
         return self.param_matrix[:, P_BODY_RADIUS]
 
+    @property
+    def lost_contact(self) -> np.ndarray:
+        """(N,) bool: the robots whose last step was undone because the normal force turned negative."""
+        return self.passes == LOST_CONTACT
+
     def set_row_params(self, row: int, params: FluidRollParams) -> None:
-        """Give robot ``row`` its own parameters (from its next step on)."""
+        """Give robot ``row`` its own parameters (from its next step on); ``ValueError`` if its terrain does not fit."""
+        self.row_terrains[row].check_radius(params.body_radius)
         self.row_params[row] = params
         self.param_matrix[row] = kernel_parameters(params)
 
+    def set_row_terrain(self, row: int, terrain: Terrain) -> None:
+        """Give robot ``row`` its own terrain (from its next step on); ``ValueError`` if the carrier does not fit it."""
+        terrain.check_radius(self.row_params[row].body_radius)
+        row_values = terrain.row()
+        if row_values.size > self.terrain_rows.shape[1]:
+            self.terrain_rows = _padded(self.terrain_rows, row_values.size)
+        self.terrain_rows[row] = _padded(row_values[None, :], self.terrain_rows.shape[1])[0]
+        self.row_terrains[row] = terrain
+
     def start_row(self, row: int, state: np.ndarray) -> None:
-        """Start a new episode of robot ``row`` from the physical ``state`` (7,): clock, torque and counter at 0."""
+        """Start a new episode of robot ``row`` from the physical ``state`` (8,): clock, torque and counter at 0."""
         self.states[row] = state
         self.time[row] = 0.0
         self.motor_torque[row] = 0.0
@@ -144,15 +200,17 @@ class FluidRollSimulator:
         """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``.
 
         ``actions``: (N,) float64 in [-1, 1] (validated and clipped by the caller). Returns the
-        (N,) bool mask of robots whose integration failed (non-finite or exploding state, see
-        `integrate.advance_one`): their step is undone, their state and clock stay as they were.
+        (N,) bool mask of robots whose step was refused: their integration failed (non-finite or
+        exploding state, see `integrate.advance_one`) or, on a terrain with the contact check, the
+        carrier would have left the ground (`lost_contact`). Their step is undone: their state
+        and clock stay as they were.
         """
         s = self.settings
         i = s.integrator
         run_rows(
             _step_rows,
-            (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
-             self.motor_torque),
+            (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
+             self.circulations, self.motor_torque),
             (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol),
         )
         return self.passes < 0
@@ -164,7 +222,8 @@ class FluidRollSimulator:
         return Snapshot(
             self.states[index].copy(), self.time[index].copy(), self.motor_torque[index].copy(),
             self.circulations[index].copy(), self.task_state[index].copy(), self.param_matrix[index].copy(),
-            tuple(self.row_params[i] for i in index),
+            self.terrain_rows[index].copy(), tuple(self.row_params[i] for i in index),
+            tuple(self.row_terrains[i] for i in index),
         )
 
     def restore(self, snapshot: Snapshot) -> None:
@@ -175,9 +234,14 @@ class FluidRollSimulator:
         if snapshot.task_state.shape[1] != self.task_state.shape[1]:
             raise ValueError(f"the snapshot has {snapshot.task_state.shape[1]} task variables, this simulator "
                              f"{self.task_state.shape[1]}")
+        width = max(self.terrain_rows.shape[1], snapshot.terrain_rows.shape[1])
+        if width > self.terrain_rows.shape[1]:
+            self.terrain_rows = _padded(self.terrain_rows, width)
         for name in Snapshot._ARRAYS:
-            getattr(self, name)[:] = getattr(snapshot, name)
+            value = getattr(snapshot, name)
+            getattr(self, name)[:] = _padded(value, width) if name == "terrain_rows" else value
         self.row_params[:] = list(snapshot.row_params) * n if len(snapshot) == 1 else list(snapshot.row_params)
+        self.row_terrains[:] = list(snapshot.row_terrains) * n if len(snapshot) == 1 else list(snapshot.row_terrains)
 
     def clone(self, num_robots: int | None = None) -> FluidRollSimulator:
         """A new simulator of ``num_robots`` (default: as many) with these parameters and settings.
@@ -192,9 +256,16 @@ class FluidRollSimulator:
         return other
 
     # -- diagnostics -----------------------------------------------------------------------------
+    def ground(self) -> np.ndarray:
+        """(N, 3): each robot's height h(X) (m), slope angle α (rad) and normal force N (N) under its last torque."""
+        out = np.empty((self.num_robots, 3))
+        run_rows(_ground_rows, (self.states, self.motor_torque, self.param_matrix, self.terrain_rows, out), ())
+        return out
+
     def info(self, row: int) -> dict:
         """The physical diagnostics of robot ``row`` as Python scalars (see `infos`)."""
-        th, thd, ga, gad, d, v, s = self.states[row].tolist()
+        th, thd, ga, gad, d, v, s, x = self.states[row].tolist()
+        height, slope, normal = self.ground_row(row)
         return {
             "theta": th,
             "theta_dot": thd,
@@ -204,20 +275,35 @@ class FluidRollSimulator:
             "rod_velocity": v,
             "stroke": s,
             "x": float(self.param_matrix[row, P_BODY_RADIUS]) * th,
+            "horizontal_position": x,
+            "height": height,
+            "slope_angle": slope,
+            "normal_force": normal,
             "time": float(self.time[row]),
             "motor_torque": float(self.motor_torque[row]),
             "circulations": int(self.circulations[row]),
             "upper_hemisphere": math.cos(th + ga) < 0.0,
         }
 
+    def ground_row(self, row: int) -> tuple[float, float, float]:
+        """Robot ``row``'s height (m), slope angle (rad) and normal force (N), as in `ground`."""
+        out = np.empty((1, 3))
+        i = slice(row, row + 1)
+        _ground_rows(self.states[i], self.motor_torque[i], self.param_matrix[i], self.terrain_rows[i], out)
+        return float(out[0, 0]), float(out[0, 1]), float(out[0, 2])
+
     def infos(self) -> dict:
         """The physical diagnostics of all robots, each an (N,) array.
 
         ``theta``, ``theta_dot``, ``gamma``, ``gamma_dot`` (rad, rad/s), ``rod_position`` (m),
-        ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m), ``time`` (s), ``motor_torque`` (N·m),
-        ``circulations`` (passes over the top since the start) and ``upper_hemisphere`` (cos φ < 0).
+        ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m, the distance rolled along the path),
+        ``horizontal_position`` X (m), ``height`` h(X) of the carrier's centre (m),
+        ``slope_angle`` α (rad), ``normal_force`` N (N, docs/model.md §11), ``time`` (s),
+        ``motor_torque`` (N·m), ``circulations`` (passes over the top since the start) and
+        ``upper_hemisphere`` (cos φ < 0).
         """
         s = self.states
+        ground = self.ground()
         return {
             "theta": s[:, THETA].copy(),
             "theta_dot": s[:, THETA_DOT].copy(),
@@ -227,9 +313,12 @@ class FluidRollSimulator:
             "rod_velocity": s[:, ROD_VELOCITY].copy(),
             "stroke": s[:, STROKE].copy(),
             "x": self.radius * s[:, THETA],
+            "horizontal_position": s[:, HORIZONTAL_POSITION].copy(),
+            "height": ground[:, 0],
+            "slope_angle": ground[:, 1],
+            "normal_force": ground[:, 2],
             "time": self.time.copy(),
             "motor_torque": self.motor_torque.copy(),
             "circulations": self.circulations.copy(),
             "upper_hemisphere": np.cos(s[:, THETA] + s[:, GAMMA]) < 0.0,
         }
-

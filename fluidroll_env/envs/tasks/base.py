@@ -3,9 +3,10 @@
 A task adds observation entries, defines named reward terms, decides termination, draws
 its per-episode variables (targets), names the figures of merit a benchmark reports for
 it, and carries the outer loop of its classical baseline (the angle at which the `pd`
-controller holds the core). It never touches the physics: every task runs on the same
-simulator and environment classes, and sees the robots only through `Robots`. All
-methods work on the whole batch (arrays with one row per robot).
+controller holds the core). A terrain task also makes the ground (`Task.episode_terrain`)
+and says where on it an episode starts. It never touches the physics: every task runs on
+the same simulator and environment classes, and sees the robots only through `Robots`.
+All methods work on the whole batch (arrays with one row per robot).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...physics.dynamics import HORIZONTAL_POSITION
 from ...physics.observation import OBSERVATION_NAMES, THETA_DOT_SCALE
+from ...physics.terrain import Terrain, path_profiles
 
 __all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "control_cost", "carrier_speed", "BASE_OBSERVATIONS"]
 
@@ -26,10 +29,12 @@ BASE_OBSERVATIONS = len(OBSERVATION_NAMES)
 class Robots:
     """What a task sees of a batch of robots: read-only arrays in physical units, and its own variables.
 
-    ``x`` and ``prev_x`` are the carrier's position R θ now and before the last step (m),
-    ``displacement`` the difference and ``speed`` R θ̇ (m/s); ``time`` (s); ``dt`` the control
-    step (s); ``ctrl_cost_weight`` the env's torque-cost weight; ``task_state`` the task's own
-    (N, k) variables, which the task may update in place.
+    ``x`` and ``prev_x`` are the carrier's position R θ now and before the last step (m, the
+    distance rolled along the path), ``displacement`` the difference and ``speed`` R θ̇ (m/s,
+    along the path); ``horizontal_position`` is X (m), the centre's horizontal position on the
+    terrain, and `path` the terrain's shape around it; ``time`` (s); ``dt`` the control step
+    (s); ``ctrl_cost_weight`` the env's torque-cost weight; ``task_state`` the task's own (N, k)
+    variables, which the task may update in place.
     """
 
     __slots__ = ("_sim",)
@@ -57,6 +62,21 @@ class Robots:
     @property
     def speed(self) -> np.ndarray:
         return self._sim.radius * self._sim.states[:, 1]
+
+    @property
+    def horizontal_position(self) -> np.ndarray:
+        """X (m), the carrier centre's horizontal position (docs/model.md §11)."""
+        return self._sim.states[:, HORIZONTAL_POSITION]
+
+    @property
+    def radius(self) -> np.ndarray:
+        """R (m) of each robot."""
+        return self._sim.radius
+
+    def path(self, offsets) -> np.ndarray:
+        """(N, k, 3): (h, h', h'') of each robot's terrain at X + ``offsets`` (k,) (m), see `Terrain.shape`."""
+        offsets = np.asarray(offsets, dtype=np.float64).reshape(1, -1)
+        return path_profiles(self._sim.terrain_rows, self.horizontal_position[:, None] + offsets)
 
     @property
     def time(self) -> np.ndarray:
@@ -125,6 +145,8 @@ class Task:
         metrics: the task's figures of merit, reported by the benchmark after `COMMON_METRICS`.
         baseline_gains: the gains of the outer loop of the classical baseline (`lean_target`),
             with their defaults; the `pd` controller's options of the same names override them.
+        makes_terrain: the task makes its own terrain (`episode_terrain`) and refuses the env's
+            ``terrain`` setting.
     """
 
     name = "task"
@@ -136,6 +158,18 @@ class Task:
     terms: tuple[str, ...] = ()
     metrics: tuple[Metric, ...] = ()
     baseline_gains: Mapping[str, float] = {"target": -1.6}
+    makes_terrain = False
+
+    def episode_terrain(self, rng: np.random.Generator) -> Terrain:
+        """The terrain of a new episode, drawn from ``rng`` if it varies (only tasks with ``makes_terrain``).
+
+        Other tasks run on the env's ``terrain`` setting (flat by default) and never call this.
+        """
+        raise NotImplementedError
+
+    def start_position(self, terrain: Terrain) -> float:
+        """X (m) at which an episode on ``terrain`` starts; 0 unless the task says otherwise."""
+        return 0.0
 
     def sample(self, rng: np.random.Generator, robots: Robots, row: int) -> np.ndarray:
         """Draw the task variables of a new episode for robot ``row`` from ``rng``."""
