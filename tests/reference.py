@@ -46,16 +46,12 @@ def symbols(**overrides) -> dict:
     return c
 
 
-def rhs(t, x, torque, stroke, c):
-    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from the model specification."""
-    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x
+def fluid_torque(gamma_dot, v_rod, torque, stroke, c):
+    """τ_γ (N·m), the fluid's torque on the core, transcribed from the model specification (§3–§6)."""
     pi = math.pi
     A_c = pi * (c["R"] - c["r"]) ** 2
-    v_c = 4.0 * pi * (c["R"] - c["r"]) ** 3 / 3.0
-    m_app = c["m_c"] - c["rho"] * v_c
     A_cl = pi * c["D_2"] ** 2 / 4.0 if stroke > 0 else pi * (c["D_2"] ** 2 - c["D_1"] ** 2) / 4.0
     A_il = pi * c["D_il"] ** 2 / 4.0
-    k_rod = 2.0 * pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
 
     V_cl = abs(v_rod)
     V_il = V_cl * A_cl / A_il
@@ -77,7 +73,25 @@ def rhs(t, x, torque, stroke, c):
     else:
         k_loss = f_p * L_eff * c["rho"] * A_c / c["D_c"] + c["C_D"] * c["rho"] * A_c
     sign_T = 1.0 if torque >= 0 else -1.0
-    tau = -sign_T * c["r"] * P_p * A_c - 0.5 * c["r"] ** 3 * k_loss * gamma_dot * abs(gamma_dot)
+    return -sign_T * c["r"] * P_p * A_c - 0.5 * c["r"] ** 3 * k_loss * gamma_dot * abs(gamma_dot)
+
+
+def rod_gain(c) -> float:
+    """k_rod = 2π η / (m_L ℓ (1 + μ_L)), Eq. (8) (m/s² per N·m)."""
+    return 2.0 * math.pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
+
+
+def apparent_core_mass(c) -> float:
+    """m' = m_c − ρ_f v_c, Eq. (22) (kg)."""
+    return c["m_c"] - c["rho"] * 4.0 * math.pi * (c["R"] - c["r"]) ** 3 / 3.0
+
+
+def rhs(t, x, torque, stroke, c):
+    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from the model specification."""
+    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x
+    tau = fluid_torque(gamma_dot, v_rod, torque, stroke, c)
+    m_app = apparent_core_mass(c)
+    k_rod = rod_gain(c)
 
     phi = theta + gamma
     co, sn = math.cos(phi), math.sin(phi)

@@ -4,6 +4,7 @@ optimiser on the model itself, and trained Stable-Baselines3 agents.
 * `base`: the `Controller` interface and the feed-forward laws (`ZeroTorque`, `ConstantTorque`,
   `PaperExponential`);
 * `pd`: the classical feedback baseline (`PDController`);
+* `pump`: the energy-pumping law for terrain (`PumpController`);
 * `planning`: batched rollouts on clones of the env's core, and `BestConstantTorque`;
 * `optimizer`: `TrajectoryOptimizer`, the best plan found per episode;
 * `agents`: SB3 model files and run folders (`SB3Agent`);
@@ -26,12 +27,14 @@ from .planning import (
     episode_starts,
     rollout_returns,
 )
+from .pump import PumpController
 from .rollout import Trajectory, run_episode
 from .specs import CONTROLLER_KINDS, make_controller
 
 __all__ = [
     "Controller", "ZeroTorque", "ConstantTorque", "PaperExponential", "BestConstantTorque", "PDController",
-    "TrajectoryOptimizer", "SB3Agent", "ConstantScan", "make_controller", "CONTROLLER_KINDS", "SB3_ALGOS",
+    "PumpController", "TrajectoryOptimizer", "SB3Agent", "ConstantScan", "make_controller", "CONTROLLER_KINDS",
+    "SB3_ALGOS",
     "best_constant_torque", "episode_starts", "episode_horizon", "rollout_returns", "closed_loop_actions",
     "as_float32_actions", "core_of", "detect_algorithm", "resolve_agent", "run_episode", "Trajectory",
 ]

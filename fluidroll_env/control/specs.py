@@ -6,7 +6,9 @@
 ``const:best``         the constant torque that rolls farthest on the episodes (`BestConstantTorque`)
 ``paper-exp``          the paper's T_m = 0.3 e^(−t/4) mN·m (`PaperExponential`)
 ``pd[:k=v,...]``       feedback on the core's absolute angle, the task's outer loop (`PDController`)
-``optimal[:k=v,...]``  cross-entropy trajectory optimisation on the model (`TrajectoryOptimizer`)
+``pump[:k=v,...]``     energy pumping: lean towards the motion until the energy suffices (`PumpController`)
+``optimal[:k=v,...]``  cross-entropy trajectory optimisation on the model (`TrajectoryOptimizer`);
+                       ``warm=pump`` starts it from the pumping law instead of ``pd``
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
 ``<run folder>``       a run of ``train.py`` (zoo layout): its ``best_model.zip``
@@ -23,6 +25,7 @@ from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import BestConstantTorque
+from .pump import PumpController
 
 __all__ = ["CONTROLLER_KINDS", "PD_GAINS", "make_controller"]
 
@@ -32,8 +35,9 @@ PD_GAINS = tuple(dict.fromkeys(name for task in TASKS.values() for name in task.
 
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
-    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]",
-    "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..]", "<model>.zip", "<algo>:<model>.zip",
+    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in PD_GAINS)}]", "pump[:lean=..,margin=..,band=..,kp=..,kd=..]",
+    "optimal[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm=pd|pump|zero]", "<model>.zip",
+    "<algo>:<model>.zip",
     "<run folder>",
 )
 """The spec forms `make_controller` accepts."""
@@ -60,6 +64,14 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def _ints(text: str) -> tuple[int, ...]:
     return tuple(int(v) for v in text.split("/"))
+
+
+def _warm_start(text: str):
+    """The warm start of ``optimal``: ``pd``, ``pump`` or ``zero`` (no warm start)."""
+    starts = {"pd": lambda: "pd", "pump": PumpController, "zero": lambda: None}
+    if text not in starts:
+        raise ValueError(text)
+    return starts[text]()
 
 
 def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device: str = "cpu") -> Controller:
@@ -98,13 +110,21 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
+    if kind == "pump":
+        opts = _options(spec, arg, {"lean": float, "margin": float, "band": float, "kp": float, "kd": float})
+        renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
+        ctrl = PumpController(**{renamed.get(k, k): v for k, v in opts.items()})
+        ctrl.name = spec
+        return ctrl
     if kind == "optimal":
         opts = _options(spec, arg, {"population": int, "iterations": int, "knots": _ints, "sigmas": _floats,
-                                    "elite_fraction": float, "smoothing": float, "seed": int})
+                                    "elite_fraction": float, "smoothing": float, "seed": int, "warm": _warm_start})
         if "knots" in opts and "sigmas" not in opts:
             default = TrajectoryOptimizer().sigmas
             opts["sigmas"] = tuple(default[min(i, len(default) - 1)] for i in range(len(opts["knots"])))
         opts.setdefault("seed", seed)
+        if "warm" in opts:
+            opts["warm_start"] = opts.pop("warm")
         ctrl = TrajectoryOptimizer(progress=progress, **opts)
         ctrl.name = spec
         return ctrl

@@ -11,11 +11,12 @@ import gymnasium as gym
 from gymnasium.envs.registration import register, registry
 
 from ..physics.settings import EnvSettings
-from .tasks import DistanceTask, GoalTask, SpeedTask, Task
+from .tasks import DistanceTask, GoalTask, HillTask, PitTask, SpeedTask, Task
 
 __all__ = ["TASKS", "ENV_IDS", "make_task", "register_envs", "fluidroll_spec", "fluidroll_ids", "VECTOR_ENTRY_POINT"]
 
-TASKS: dict[str, type[Task]] = {"distance": DistanceTask, "speed": SpeedTask, "goal": GoalTask}
+TASKS: dict[str, type[Task]] = {"distance": DistanceTask, "speed": SpeedTask, "goal": GoalTask, "pit": PitTask,
+                                "hill": HillTask}
 """Task classes by name (the ``task=`` argument of every env class)."""
 
 ENV_IDS: dict[str, dict] = {
@@ -23,6 +24,8 @@ ENV_IDS: dict[str, dict] = {
     "FluidRollSpeed-v0": {"task": "speed"},
     "FluidRollGoal-v0": {"task": "goal"},
     "FluidRollRandom-v0": {"task": "distance", "randomize": "standard"},
+    "FluidRollPit-v0": {"task": "pit"},
+    "FluidRollHill-v0": {"task": "hill"},
 }
 """The registered env ids and their keyword arguments."""
 

@@ -28,7 +28,8 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
         "optimal": {"mean_return": ..., "source": "evaluated", "controller": name} | null
       },
       "controllers": [
-        {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "optimal" | "sb3",
+        {"name": ..., "spec": ...,
+         "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "pump" | "optimal" | "sb3",
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
          "ratio_to_const_best": float | null,                   # mean return / reference mean return (> 0)
@@ -65,6 +66,7 @@ from ..control import (
     Controller,
     PaperExponential,
     PDController,
+    PumpController,
     SB3Agent,
     TrajectoryOptimizer,
     ZeroTorque,
@@ -100,8 +102,8 @@ def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
 
 def _kind(controller: Controller) -> str:
     for cls, kind in ((BestConstantTorque, "const:best"), (ConstantTorque, "const"), (ZeroTorque, "zero"),
-                      (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "optimal"),
-                      (SB3Agent, "sb3")):
+                      (PaperExponential, "paper-exp"), (PumpController, "pump"), (PDController, "pd"),
+                      (TrajectoryOptimizer, "optimal"), (SB3Agent, "sb3")):
         if isinstance(controller, cls):
             return kind
     return type(controller).__name__

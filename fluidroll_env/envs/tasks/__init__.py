@@ -6,7 +6,11 @@ task           id                     episode    goal
 ``distance``   ``FluidRoll-v0``       4 s        roll as far as possible (the paper's question)
 ``speed``      ``FluidRollSpeed-v0``  10 s       hold a target speed that changes once
 ``goal``       ``FluidRollGoal-v0``   10 s       roll to a target 2–10 m away and stop there
+``pit``        ``FluidRollPit-v0``    10 s       get out of a well too steep to climb (by pumping)
+``hill``       ``FluidRollHill-v0``   10 s       roll over a steep hill to a goal beyond it
 =============  =====================  =========  ===============================================
+
+The pit and hill tasks make their own terrain (`ground` holds what they share).
 
 The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them.
 """
@@ -14,6 +18,9 @@ The registry (`fluidroll_env.envs.registry`) maps task names and env ids to them
 from .base import COMMON_METRICS, Metric, Robots, Task
 from .distance import DistanceTask
 from .goal import GoalTask
+from .hill import HillTask
+from .pit import PitTask
 from .speed import SpeedTask
 
-__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask"]
+__all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "DistanceTask", "SpeedTask", "GoalTask", "PitTask",
+           "HillTask"]

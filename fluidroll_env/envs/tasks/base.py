@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...physics.dynamics import HORIZONTAL_POSITION
+from ...physics.kernel_parameters import P_BODY_RADIUS, P_INERTIA_A, P_INERTIA_C, P_ROBOT_WEIGHT
 from ...physics.observation import OBSERVATION_NAMES, THETA_DOT_SCALE
 from ...physics.terrain import Terrain, path_profiles
 
@@ -72,6 +73,22 @@ class Robots:
     def radius(self) -> np.ndarray:
         """R (m) of each robot."""
         return self._sim.radius
+
+    @property
+    def lost_contact(self) -> np.ndarray:
+        """(N,) bool: the last step was refused because the carrier would have left the ground."""
+        return self._sim.lost_contact
+
+    @property
+    def climb_gain(self) -> np.ndarray:
+        """(N,) m per (m/s)²: the height each robot coasts up per (m/s)² of speed along the path.
+
+        ½ (M_b + I_b/R² + m_c) over (M_b + m') g: the kinetic energy of carrier and core (the
+        core at rest in the pipe) over the weight that climbing lifts (docs/model.md §11).
+        """
+        p = self._sim.param_matrix
+        mass = (p[:, P_INERTIA_C] - p[:, P_INERTIA_A]) / p[:, P_BODY_RADIUS] ** 2
+        return 0.5 * mass / p[:, P_ROBOT_WEIGHT]
 
     def path(self, offsets) -> np.ndarray:
         """(N, k, 3): (h, h', h'') of each robot's terrain at X + ``offsets`` (k,) (m), see `Terrain.shape`."""
