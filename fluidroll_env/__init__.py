@@ -1,9 +1,11 @@
 """FluidRoll: the fluid-actuated rolling robot as a Gymnasium environment.
 
 ``import fluidroll_env`` registers ``FluidRoll-v0`` (the paper's distance task),
-``FluidRollSpeed-v0`` (speed tracking), ``FluidRollGoal-v0`` (goal reaching) and
-``FluidRollRandom-v0`` (the distance task on ±10 % randomised physics);
-``gym.make("FluidRoll-v0")`` then builds the single environment.
+``FluidRollSpeed-v0`` (speed tracking), ``FluidRollGoal-v0`` (goal reaching),
+``FluidRollRandom-v0`` (the distance task on ±10 % randomised physics),
+``FluidRollPit-v0`` (get out of a well) and ``FluidRollHill-v0`` (over a steep hill);
+``gym.make("FluidRoll-v0")`` then builds the single environment, and
+``gym.make("FluidRoll-v0", terrain=Terrain.slope(0.1))`` puts it on a slope.
 
 The package is layered; each subpackage uses only those listed before it:
 
@@ -29,10 +31,11 @@ kernel_cache.refresh()  # before any kernel loads from numba's cache
 
 from .envs import FluidRollEnv, FluidRollVectorEnv  # noqa: E402
 from .envs.registry import fluidroll_ids, fluidroll_spec, register_envs  # noqa: E402
-from .physics import EnvSettings, FluidRollParams, IntegratorSettings  # noqa: E402
+from .physics import EnvSettings, FluidRollParams, IntegratorSettings, Terrain  # noqa: E402
 
 __all__ = [
-    "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "EnvSettings", "IntegratorSettings", "fluidroll_spec",
+    "FluidRollEnv", "FluidRollVectorEnv", "FluidRollParams", "EnvSettings", "IntegratorSettings", "Terrain",
+    "fluidroll_spec",
     "fluidroll_ids", "make_sb3_env", "FluidRollVecEnv",
 ]
 __version__ = "0.2.0"

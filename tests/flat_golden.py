@@ -4,8 +4,8 @@ The flat plane must stay bit for bit the model it was: `test_terrain.py` replays
 scenario below on today's code and compares the result with ``==`` against the arrays
 in ``data/flat_golden.npz``, which were recorded from the last version without terrain.
 The scenarios only use the public API (``gym.make``, ``make_vec``, ``advance``), so they
-run unchanged on both versions. Re-record only on purpose, when the flat model itself is
-meant to change::
+run unchanged on both versions (the state gained X, the 8th column, with terrain).
+Re-record only on purpose, when the flat model itself is meant to change::
 
     python tests/flat_golden.py        # writes tests/data/flat_golden.npz
 """
@@ -20,6 +20,7 @@ import numpy as np
 
 import fluidroll_env  # noqa: F401  (registers the ids)
 from fluidroll_env import FluidRollParams
+from fluidroll_env.physics.dynamics import STATE_SIZE
 from fluidroll_env.physics.integrate import advance
 
 GOLDEN_PATH = os.path.join(os.path.dirname(__file__), "data", "flat_golden.npz")
@@ -28,6 +29,7 @@ VARIANTS = {"core-paper": {}, "core-force": {"head_loss": "force"}, "pump-paper"
 
 
 def _single(env_id: str, actions: np.ndarray, seed: int, **kwargs) -> dict[str, np.ndarray]:
+    kwargs.update(_EXTRA)
     env = gym.make(env_id, **kwargs)
     obs, info = env.reset(seed=seed)
     rows, observations, rewards = [info], [obs], []
@@ -48,6 +50,7 @@ def _single(env_id: str, actions: np.ndarray, seed: int, **kwargs) -> dict[str, 
 
 
 def _vector(env_id: str, n: int, steps: int, seed: int, **kwargs) -> dict[str, np.ndarray]:
+    kwargs.update(_EXTRA)
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     rng = np.random.default_rng(seed)
     obs, infos = envs.reset(seed=seed)
@@ -61,8 +64,18 @@ def _vector(env_id: str, n: int, steps: int, seed: int, **kwargs) -> dict[str, n
     return {"observations": np.array(observations), "rewards": np.array(rewards), "theta": np.array(thetas)}
 
 
-def scenarios() -> dict[str, dict[str, np.ndarray]]:
-    """Every recorded scenario by name: a dict of arrays per scenario."""
+_EXTRA: dict = {}
+
+
+def scenarios(**env_kwargs) -> dict[str, dict[str, np.ndarray]]:
+    """Every recorded scenario by name: a dict of arrays per scenario.
+
+    ``env_kwargs`` are passed to every env (and ``terrain`` also to `advance`), e.g. an explicit
+    ``terrain=Terrain.flat()``, which must change nothing.
+    """
+    _EXTRA.clear()
+    _EXTRA.update(env_kwargs)
+    advance_kwargs = {"terrain": env_kwargs["terrain"]} if "terrain" in env_kwargs else {}
     rng = np.random.default_rng(20240601)
     random_actions = rng.uniform(-1, 1, (230, 1)).astype(np.float32)
     out = {}
@@ -75,9 +88,9 @@ def scenarios() -> dict[str, dict[str, np.ndarray]]:
                                   dt=0.05)
     out["vector-random"] = _vector("FluidRollRandom-v0", 6, 230, seed=5)
     states = []
-    state = np.array([0.1, 1.5, -0.3, 2.0, 0.0, 0.0, 1.0])
+    state = np.array([0.1, 1.5, -0.3, 2.0, 0.0, 0.0, 1.0] + [0.0] * (STATE_SIZE - 7))  # X = 0 where there is one
     for k in range(8):
-        state, _ = advance(state, 0.3e-3 if k % 3 else -0.25e-3, 0.5, FluidRollParams())
+        state, _ = advance(state, 0.3e-3 if k % 3 else -0.25e-3, 0.5, FluidRollParams(), **advance_kwargs)
         states.append(state[:7].copy())
     out["advance-long-steps"] = {"states": np.array(states)}
     return out

@@ -102,16 +102,17 @@ def _run_interval(x, stroke, torque, t0, t1, c, terrain):
     return x, stroke
 
 
-def simulate(torques, terrain, dt=0.02, x0=None, **overrides):
-    """States (n + 1, 7) at the control instants under zero-order-hold torques (N·m), and the final stroke."""
+def simulate(torques, terrain, dt=0.02, x0=None, stroke=1.0, **overrides):
+    """States (n + 1, 7) and strokes (n + 1,) at the control instants under zero-order-hold torques (N·m)."""
     c = symbols(**overrides)
     x = np.zeros(7) if x0 is None else np.array(x0, dtype=float)
-    stroke = 1.0
     out = [x.copy()]
+    strokes = [stroke]
     for k, torque in enumerate(torques):
         x, stroke = _run_interval(x, stroke, float(torque), k * dt, (k + 1) * dt, c, terrain)
         out.append(x.copy())
-    return np.array(out), stroke
+        strokes.append(stroke)
+    return np.array(out), np.array(strokes)
 
 
 def energy(states, terrain, **overrides) -> np.ndarray:

@@ -98,7 +98,7 @@ class PitTask(Task):
         return np.column_stack([robots.horizontal_position / self.rim, ground_observation(robots)])
 
     def step(self, robots, action):
-        record = robots.task_state[:, 0]
+        record = robots.task_state[:, 0].copy()
         new_record = np.maximum(record, reachable_height(robots))
         out = self.escaped(robots)
         lift_off = robots.lost_contact
