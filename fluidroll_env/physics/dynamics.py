@@ -139,7 +139,8 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
 
 @njit(**KERNEL_OPTIONS)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos_a, alpha_rate, p):
-    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11.
+    """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11,
+    and the normal force N (newtons) that goes with them (`normal_force`).
 
     Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G − K;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G − K − W, with
     c = cos(φ + α), sn = sin(φ + α), M11 = M22 = m_c r² − m_c R r c, M12 = m_c r²,
@@ -166,30 +167,25 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos
     inv_det = 1.0 / (m11 * m11 - a * m21)
     theta_ddot = (b1 * m11 - a * b2) * inv_det
     gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
-    return theta_ddot, gamma_ddot
+    normal = normal_force(theta_dot, phi_dot, theta_ddot + gamma_ddot, c, sn, cos_a, alpha_rate, p)
+    return theta_ddot, gamma_ddot, normal
 
 
 @njit(**KERNEL_OPTIONS)
-def normal_force(theta, theta_dot, gamma, gamma_dot, theta_ddot, gamma_ddot, sin_a, cos_a, alpha_rate, p):
+def normal_force(theta_dot, phi_dot, phi_ddot, c, sn, cos_a, alpha_rate, p):
     """N (newtons), the ground's push on the carrier along the path's normal, docs/model.md §11 Contact.
 
-    N = (M_b + m_c) R² κ θ̇² + m_c r (φ̈ sin(φ + α) + φ̇² cos(φ + α)) + (M_b + m') g cos α,
-    with R² κ = R α'. The model holds while N ≥ 0.
+    N = (M_b + m_c) R² κ θ̇² + m_c r (φ̈ sin(φ + α) + φ̇² cos(φ + α)) + (M_b + m') g cos α, with
+    R² κ = R α', ``c`` = cos(φ + α) and ``sn`` = sin(φ + α). The model holds while N ≥ 0.
     """
-    phi = theta + gamma
-    cos_phi = math.cos(phi)
-    sin_phi = math.sin(phi)
-    c = cos_phi * cos_a - sin_phi * sin_a
-    sn = sin_phi * cos_a + cos_phi * sin_a
-    phi_dot = theta_dot + gamma_dot
-    core = p[P_CORE_MASS_ARM] * ((theta_ddot + gamma_ddot) * sn + phi_dot * phi_dot * c)
+    core = p[P_CORE_MASS_ARM] * (phi_ddot * sn + phi_dot * phi_dot * c)
     return p[P_CONTACT_INERTIA] * alpha_rate * theta_dot * theta_dot + core + p[P_ROBOT_WEIGHT] * cos_a
 
 
 @njit(**KERNEL_OPTIONS)
 def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, sin_a, cos_a,
                         alpha_rate, p):
-    """(θ̈, γ̈) given the pressure at the core and the slope terms; the integrator's inner right-hand side.
+    """(θ̈, γ̈, N) given the pressure at the core and the slope terms; the integrator's inner right-hand side.
 
     Within a stroke the pressure depends on time only (through the rod velocity), so the
     integrator evaluates it once per stage time and shares it between stages.
@@ -200,7 +196,7 @@ def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_
 
 @njit(**KERNEL_OPTIONS)
 def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a, alpha_rate, p):
-    """(θ̈, γ̈) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6) on the terrain (§11)."""
+    """(θ̈, γ̈, N) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6) on the terrain (§11)."""
     p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
     return body_derivatives_at(theta, theta_dot, gamma, gamma_dot, p_p, v_p, torque, sin_a, cos_a, alpha_rate, p)
 
@@ -209,9 +205,8 @@ def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, t
 def contact_force_at(theta, theta_dot, gamma, gamma_dot, x, rod_velocity, stroke, torque, p, terrain):
     """N (newtons) of one robot at X = ``x`` (m) on its terrain row, under motor torque ``torque`` (N·m)."""
     sin_a, cos_a, alpha_rate = slope_terms(x, terrain, p[P_BODY_RADIUS])
-    thdd, gadd = body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a,
-                                  alpha_rate, p)
-    return normal_force(theta, theta_dot, gamma, gamma_dot, thdd, gadd, sin_a, cos_a, alpha_rate, p)
+    return body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a,
+                            alpha_rate, p)[2]
 
 
 # -- batched public API -----------------------------------------------------------
@@ -245,7 +240,7 @@ def _derivatives_kernel(state, torque, p, terrains, out):
         s = state[i]
         row = p[i]
         sin_a, cos_a, alpha_rate = slope_terms(s[HORIZONTAL_POSITION], terrains[i], row[P_BODY_RADIUS])
-        thdd, gadd = body_derivatives(
+        thdd, gadd, _ = body_derivatives(
             s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[ROD_VELOCITY], s[STROKE], torque[i], sin_a, cos_a,
             alpha_rate, row,
         )

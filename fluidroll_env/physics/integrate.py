@@ -44,7 +44,6 @@ from .dynamics import (
     body_derivatives,
     body_derivatives_at,
     contact_force_at,
-    normal_force,
     pressure_at_core,
     terrain_rows,
 )
@@ -105,30 +104,30 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
         pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
         pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
         s1, c1, r1 = slope_terms(x, terrain, radius)
-        a1, b1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
+        a1, b1, n1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
         if check:
-            lowest = min(lowest, normal_force(th, thd, ga, gad, a1, b1, s1, c1, r1, p))
+            lowest = min(lowest, n1)
         x1 = radius * thd * c1  # X' = R θ̇ cos α
         th2 = th + 0.5 * h * thd
         thd2 = thd + 0.5 * h * a1
         ga2 = ga + 0.5 * h * gad
         gad2 = gad + 0.5 * h * b1
         s2, c2, r2 = slope_terms(x + 0.5 * h * x1, terrain, radius)
-        a2, b2 = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
+        a2, b2, _ = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
         x2 = radius * thd2 * c2
         th3 = th + 0.5 * h * thd2
         thd3 = thd + 0.5 * h * a2
         ga3 = ga + 0.5 * h * gad2
         gad3 = gad + 0.5 * h * b2
         s3, c3, r3 = slope_terms(x + 0.5 * h * x2, terrain, radius)
-        a3, b3 = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
+        a3, b3, _ = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
         x3 = radius * thd3 * c3
         th4 = th + h * thd3
         thd4 = thd + h * a3
         ga4 = ga + h * gad3
         gad4 = gad + h * b3
         s4, c4, r4 = slope_terms(x + h * x3, terrain, radius)
-        a4, b4 = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
+        a4, b4, _ = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
         x4 = radius * thd4 * c4
         th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
         ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
@@ -158,15 +157,15 @@ _E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 
 
 @njit(**KERNEL_OPTIONS)
 def _f(y, v, stroke, torque, p, terrain, out):
-    """Derivatives of y = (θ, θ̇, γ, γ̇, X) into ``out``; returns the slope terms used (sin α, cos α, α')."""
+    """Derivatives of y = (θ, θ̇, γ, γ̇, X) into ``out``; returns the normal force N there (newtons)."""
     sin_a, cos_a, alpha_rate = slope_terms(y[4], terrain, p[P_BODY_RADIUS])
-    a, b = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, sin_a, cos_a, alpha_rate, p)
+    a, b, normal = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, sin_a, cos_a, alpha_rate, p)
     out[0] = y[1]
     out[1] = a
     out[2] = y[3]
     out[3] = b
     out[4] = p[P_BODY_RADIUS] * y[1] * cos_a  # X' = R θ̇ cos α
-    return sin_a, cos_a, alpha_rate
+    return normal
 
 
 @njit(**KERNEL_OPTIONS)
@@ -190,9 +189,9 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
     ynew = np.empty(5)
     err = np.empty(5)
     lowest = math.inf
-    sa, ca, ra = _f(y, v0, stroke, torque, p, terrain, k[0])
+    normal = _f(y, v0, stroke, torque, p, terrain, k[0])
     if check:
-        lowest = min(lowest, normal_force(y[0], y[1], y[2], y[3], k[0, 1], k[0, 3], sa, ca, ra, p))
+        lowest = min(lowest, normal)
     # Initial step size, Hairer–Nørsett–Wanner II.4.
     d0 = 0.0
     d1 = 0.0
@@ -234,7 +233,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
             if s == 6:
                 for i in range(5):
                     ynew[i] = ytmp[i]
-            sa, ca, ra = _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, terrain, k[s])
+            normal = _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, terrain, k[s])
         for i in range(4):
             e = 0.0
             for j in range(7):
@@ -249,7 +248,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
                 y[i] = ynew[i]
                 k[0, i] = k[6, i]  # first same as last
             if check:  # stage 7 was evaluated at the new state
-                lowest = min(lowest, normal_force(y[0], y[1], y[2], y[3], k[0, 1], k[0, 3], sa, ca, ra, p))
+                lowest = min(lowest, normal)
             new_sector = _sector(y[0] + y[2])
             passes += abs(new_sector - sector)
             sector = new_sector

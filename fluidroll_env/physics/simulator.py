@@ -31,6 +31,7 @@ from .dynamics import (
 from .integrate import LOST_CONTACT, advance_one, run_rows
 from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
+from .robot_terrains import RobotTerrains, padded
 from .settings import EnvSettings
 from .terrain import Terrain, path_shape
 
@@ -63,15 +64,6 @@ def _ground_rows(states, torques, params, terrains, out):
         out[i, 1] = math.atan(dh)
         out[i, 2] = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
                                      torques[i], params[i], terrains[i])
-
-
-def _padded(rows: np.ndarray, width: int) -> np.ndarray:
-    """Terrain rows widened with zeros to ``width`` columns (unused knots are never read)."""
-    if rows.shape[1] == width:
-        return rows
-    out = np.zeros((rows.shape[0], width))
-    out[:, : rows.shape[1]] = rows
-    return out
 
 
 @dataclass(frozen=True)
@@ -112,7 +104,7 @@ class Snapshot:
         """The rows of several snapshots, one after the other."""
         parts = list(parts)
         width = max(p.terrain_rows.shape[1] for p in parts)
-        arrays = [np.concatenate([_padded(p.terrain_rows, width) if f == "terrain_rows" else getattr(p, f)
+        arrays = [np.concatenate([padded(p.terrain_rows, width) if f == "terrain_rows" else getattr(p, f)
                                   for p in parts]) for f in cls._ARRAYS]
         return cls(*arrays, tuple(params for p in parts for params in p.row_params),
                    tuple(t for p in parts for t in p.row_terrains))
@@ -154,8 +146,7 @@ class FluidRollSimulator:
         self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
         terrain = self.settings.terrain
         terrain.check_radius(self.params.body_radius)
-        self.row_terrains = [terrain] * n
-        self.terrain_rows = np.tile(terrain.row(), (n, 1))
+        self.terrains = RobotTerrains(n, terrain)
         self.states = rest_state(n)
         self.time = np.zeros(n)
         self.motor_torque = np.zeros(n)
@@ -168,6 +159,16 @@ class FluidRollSimulator:
     def radius(self) -> np.ndarray:
         """(N,) rolling radius R of each robot (m)."""
         return self.param_matrix[:, P_BODY_RADIUS]
+
+    @property
+    def terrain_rows(self) -> np.ndarray:
+        """(N, width) the kernel rows of each robot's terrain (read-only: one shared row while all robots share it)."""
+        return self.terrains.matrix
+
+    @property
+    def row_terrains(self) -> list:
+        """The `Terrain` of each robot."""
+        return self.terrains.terrains
 
     @property
     def lost_contact(self) -> np.ndarray:
@@ -183,11 +184,7 @@ class FluidRollSimulator:
     def set_row_terrain(self, row: int, terrain: Terrain) -> None:
         """Give robot ``row`` its own terrain (from its next step on); ``ValueError`` if the carrier does not fit it."""
         terrain.check_radius(self.row_params[row].body_radius)
-        row_values = terrain.row()
-        if row_values.size > self.terrain_rows.shape[1]:
-            self.terrain_rows = _padded(self.terrain_rows, row_values.size)
-        self.terrain_rows[row] = _padded(row_values[None, :], self.terrain_rows.shape[1])[0]
-        self.row_terrains[row] = terrain
+        self.terrains.set(row, terrain)
 
     def start_row(self, row: int, state: np.ndarray) -> None:
         """Start a new episode of robot ``row`` from the physical ``state`` (8,): clock, torque and counter at 0."""
@@ -222,7 +219,7 @@ class FluidRollSimulator:
         return Snapshot(
             self.states[index].copy(), self.time[index].copy(), self.motor_torque[index].copy(),
             self.circulations[index].copy(), self.task_state[index].copy(), self.param_matrix[index].copy(),
-            self.terrain_rows[index].copy(), tuple(self.row_params[i] for i in index),
+            self.terrains.rows(index), tuple(self.row_params[i] for i in index),
             tuple(self.row_terrains[i] for i in index),
         )
 
@@ -234,14 +231,11 @@ class FluidRollSimulator:
         if snapshot.task_state.shape[1] != self.task_state.shape[1]:
             raise ValueError(f"the snapshot has {snapshot.task_state.shape[1]} task variables, this simulator "
                              f"{self.task_state.shape[1]}")
-        width = max(self.terrain_rows.shape[1], snapshot.terrain_rows.shape[1])
-        if width > self.terrain_rows.shape[1]:
-            self.terrain_rows = _padded(self.terrain_rows, width)
         for name in Snapshot._ARRAYS:
-            value = getattr(snapshot, name)
-            getattr(self, name)[:] = _padded(value, width) if name == "terrain_rows" else value
+            if name != "terrain_rows":
+                getattr(self, name)[:] = getattr(snapshot, name)
+        self.terrains.assign(snapshot.row_terrains, snapshot.terrain_rows)
         self.row_params[:] = list(snapshot.row_params) * n if len(snapshot) == 1 else list(snapshot.row_params)
-        self.row_terrains[:] = list(snapshot.row_terrains) * n if len(snapshot) == 1 else list(snapshot.row_terrains)
 
     def clone(self, num_robots: int | None = None) -> FluidRollSimulator:
         """A new simulator of ``num_robots`` (default: as many) with these parameters and settings.
