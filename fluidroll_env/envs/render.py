@@ -1,7 +1,8 @@
 """Drawing of a FluidRoll robot with pygame (imported only when rendering).
 
 The picture shows the ground with distance ticks (the camera follows the
-carrier), the carrier with a spoke that makes its rotation visible, the pipe,
+carrier; on a terrain, the ground's profile under and around it), the carrier
+with a spoke that makes its rotation visible, the pipe,
 the core (blue while it swings, orange once it has circulated over the top),
 the motor torque as a bar, and time and distance as text.
 """
@@ -13,7 +14,7 @@ import os
 
 import numpy as np
 
-from ..physics.dynamics import GAMMA, THETA
+from ..physics.dynamics import GAMMA, HORIZONTAL_POSITION, THETA
 
 WIDTH, HEIGHT = 600, 400
 PIXELS_PER_METRE = 700.0
@@ -88,6 +89,7 @@ class Renderer:
             if major:
                 label = self.font.render(f"{k * TICK_SPACING:.1f} m", True, TEXT)
                 surf.blit(label, (sx - label.get_width() / 2, GROUND_Y + 18))
+        self._draw_terrain(core, row, scale, cx, cy)
 
         # Carrier, fluid-filled pipe and a spoke turning with θ (clockwise = forward).
         pipe_width = max(2, int((big_r - r) * scale * 2))
@@ -132,6 +134,37 @@ class Renderer:
             self.clock.tick(self.fps)
             return None
         return np.transpose(np.array(pg.surfarray.pixels3d(surf)), (1, 0, 2)).copy()
+
+    def _draw_terrain(self, core, row: int, scale: float, cx: float, cy: float) -> None:
+        """On a terrain other than flat, redraw the background: the ground under the centre path, with ticks at
+        every 0.1 m of horizontal position X and the carrier's X and height; the carrier's centre stays at (cx, cy)."""
+        terrain = core.sim.row_terrains[row]
+        if terrain.is_flat:
+            return
+        pg = self.pygame
+        surf = self.surface
+        p = core.sim.row_params[row]
+        x_now = float(core.sim.states[row, HORIZONTAL_POSITION])
+        h_now = float(terrain.height(x_now))
+        half = WIDTH / 2 / scale + p.body_radius
+        centre_x = np.linspace(x_now - half, x_now + half, 241)
+        ground_x, ground_y = terrain.ground(centre_x, p.body_radius)
+        points = [(cx + (gx - x_now) * scale, cy - (gy - h_now) * scale) for gx, gy in zip(ground_x, ground_y)]
+        surf.fill(SKY)
+        pg.draw.polygon(surf, (225, 220, 210), points + [(points[-1][0], HEIGHT), (points[0][0], HEIGHT)])
+        pg.draw.lines(surf, GROUND, False, points, 3)
+        first = math.ceil((x_now - half) / TICK_SPACING)
+        last = math.floor((x_now + half) / TICK_SPACING)
+        ticks = np.arange(first, last + 1)
+        tick_y = np.interp(ticks * TICK_SPACING, ground_x, ground_y)
+        for k, gx, gy in zip(ticks, ticks * TICK_SPACING, tick_y):
+            sx, sy = cx + (gx - x_now) * scale, cy - (gy - h_now) * scale
+            major = k % LABEL_EVERY == 0
+            pg.draw.line(surf, GROUND, (sx, sy), (sx, sy + (14 if major else 7)), 2)
+            if major:
+                label = self.font.render(f"{gx:.1f} m", True, TEXT)
+                surf.blit(label, (sx - label.get_width() / 2, sy + 18))
+        surf.blit(self.font.render(f"X = {x_now:.3f} m, h = {h_now:+.3f} m", True, TEXT), (WIDTH - 220, 72))
 
     def close(self):
         if self.window is not None:

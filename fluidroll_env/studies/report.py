@@ -16,7 +16,8 @@ import numpy as np
 from ..envs.tasks.distance import wrap_angle
 from ..util.atomic import atomic_write, write_json, write_text
 
-__all__ = ["markdown_table", "write_outputs", "jsonable", "finite", "figure", "save_figure"]
+__all__ = ["markdown_table", "write_outputs", "jsonable", "finite", "figure", "save_figure", "line_colors",
+           "wrap_for_plot"]
 
 
 def finite(x):
@@ -152,14 +153,15 @@ def save_figure(fig, path: str) -> None:
         f.write(buf.getvalue())
 
 
-def _colors(n: int):
+def line_colors(n: int):
+    """``n`` line colours of the tab10 cycle."""
     import matplotlib
 
     cmap = matplotlib.colormaps["tab10"]
     return [cmap(i % 10) for i in range(n)]
 
 
-def _wrapped_for_plot(t: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def wrap_for_plot(t: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """φ wrapped to [−π, π) with a break (NaN) wherever it jumps across ±π."""
     w = wrap_angle(phi)
     jumps = np.flatnonzero(np.abs(np.diff(w)) > math.pi)
@@ -169,13 +171,13 @@ def _wrapped_for_plot(t: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.nd
 def _trajectory_figure(results: dict, runs: Sequence):
     fig = figure(figsize=(10, 9.5), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
-    for run, color in zip(runs, _colors(len(runs))):
+    for run, color in zip(runs, line_colors(len(runs))):
         tr = run.trajectory
         t = tr["time"]
         label = run.controller.name
         axes[0].plot(t, tr["x"], color=color, lw=1.4, label=label)
         axes[1].plot(t, tr["theta_dot"], color=color, lw=1.4)
-        axes[2].plot(*_wrapped_for_plot(t, tr.phi), color=color, lw=1.2)
+        axes[2].plot(*wrap_for_plot(t, tr.phi), color=color, lw=1.2)
         axes[3].step(t, tr["motor_torque"] * 1e3, where="pre", color=color, lw=1.2)
     axes[2].axhspan(math.pi / 2, math.pi, color="0.9", lw=0)
     axes[2].axhspan(-math.pi, -math.pi / 2, color="0.9", lw=0)
@@ -203,7 +205,7 @@ def _returns_figure(results: dict):
     means = [c["summary"]["return"]["mean"] or 0.0 for c in cs]
     stds = [c["summary"]["return"]["std"] or 0.0 for c in cs]
     x = np.arange(len(cs))
-    ax.bar(x, means, yerr=stds, capsize=4, color=_colors(len(cs)), edgecolor="0.2", lw=0.6)
+    ax.bar(x, means, yerr=stds, capsize=4, color=line_colors(len(cs)), edgecolor="0.2", lw=0.6)
     for xi, m in zip(x, means):
         ax.annotate(f"{m:.3f}", (xi, m), textcoords="offset points", xytext=(0, 4), ha="center", fontsize=8)
     for key, style in (("const:best", "--"), ("optimal", ":")):
