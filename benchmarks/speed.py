@@ -11,6 +11,10 @@ this one process so that their ratios are comparable:
 * the native vector env at N = 1, 64, 1024, 4096, beside Gymnasium's
   ``SyncVectorEnv`` over the single env at N = 64;
 * the SB3 adapter (``FluidRollVecEnv``) at N = 64 and 1024;
+* terrain: the vector env at N = 4096 on the flat plane, on a terrain profile (the pit
+  task's 65-knot well under ``FluidRoll-v0``, every robot on the same profile) and on the
+  hill task (every robot on its own hill), measured interleaved in the same run, with the
+  profile's share of the flat rate (bar: 0.7);
 * the accuracy of θ and γ at 4 s against the scipy reference (DOP853, rtol 1e-12,
   exact reversal events) for every model variant.
 """
@@ -29,6 +33,7 @@ import numpy as np
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
 from fluidroll_env import FluidRollParams
 from fluidroll_env.envs.sb3 import FluidRollVecEnv
+from fluidroll_env.envs.tasks import PitTask
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 import reference  # noqa: E402
@@ -85,6 +90,31 @@ def best(fn, repeats: int):
     return max(results, key=lambda r: r if np.isscalar(r) else r[0])
 
 
+TERRAIN_N = 4096
+
+
+def terrain_rates(steps: int, repeats: int) -> dict[str, float]:
+    """Env-steps/s of the vector env at N = `TERRAIN_N`: flat, on the pit's profile, and the hill task.
+
+    The three are measured in turn within each repeat (so that all see the same machine load)
+    on the same random actions; the best repeat of each is kept.
+    """
+    well = PitTask().terrain
+    envs = {
+        "flat": gym.make_vec("FluidRoll-v0", num_envs=TERRAIN_N, vectorization_mode="vector_entry_point"),
+        "profile": gym.make_vec("FluidRoll-v0", num_envs=TERRAIN_N, vectorization_mode="vector_entry_point",
+                                terrain=well),
+        "hill": gym.make_vec("FluidRollHill-v0", num_envs=TERRAIN_N, vectorization_mode="vector_entry_point"),
+    }
+    for envs_k in envs.values():
+        vector_rate(envs_k, TERRAIN_N, 5)  # compile and warm up
+    best_rates = dict.fromkeys(envs, 0.0)
+    for _ in range(repeats):
+        for name, envs_k in envs.items():
+            best_rates[name] = max(best_rates[name], vector_rate(envs_k, TERRAIN_N, steps))
+    return best_rates
+
+
 def accuracy_rows() -> list[tuple[str, str, float, float]]:
     """Largest |θ − θ_ref| and |γ − γ_ref| at 4 s per model variant, over three inputs."""
     rng = np.random.default_rng(1)
@@ -115,7 +145,12 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=20000, help="single-env steps per measurement")
     parser.add_argument("--repeats", type=int, default=3, help="measurements per figure (the best is kept)")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the comparison with the scipy reference")
+    parser.add_argument("--terrain-only", action="store_true", help="measure only the terrain rows")
     args = parser.parse_args(argv)
+    terrain_steps = max(20, args.steps // TERRAIN_N * 4)
+    if args.terrain_only:
+        print_terrain(terrain_rates(terrain_steps, args.repeats))
+        return
 
     actions = action_sequence(args.steps)
     fluid = gym.make("FluidRoll-v0")
@@ -153,6 +188,8 @@ def main(argv=None) -> None:
     print()
     print(f"single env / Pendulum-v1: {fluid_rate / pendulum_rate:.2f}x (bar: 0.5x)")
     print(f"vector env N=1024 / SyncVectorEnv N=64: {vec_rates[1024] / sync_rate:.1f}x (bar: 20x)")
+    print()
+    print_terrain(terrain_rates(terrain_steps, args.repeats))
     if not args.no_accuracy:
         print()
         print("Accuracy at 4 s against the scipy reference (max over const 0.25, const 0.35 mN·m and random actions):")
@@ -161,6 +198,20 @@ def main(argv=None) -> None:
         print("| --- | --- | ---: | ---: |")
         for speed, head, et, eg in accuracy_rows():
             print(f"| {speed} | {head} | {et:.1e} | {eg:.1e} |")
+
+
+def print_terrain(rates: dict[str, float]) -> None:
+    """The terrain rows and the profile's share of the flat rate."""
+    print(f"Terrain, vector env at N = {TERRAIN_N} (interleaved, best of the repeats):")
+    print()
+    print("| what | env-steps/s |")
+    print("| --- | ---: |")
+    print(f"| FluidRoll-v0, flat | {rates['flat']:,.0f} |")
+    print(f"| FluidRoll-v0 on a terrain profile (the pit's 65-knot well, shared) | {rates['profile']:,.0f} |")
+    print(f"| FluidRollHill-v0 (a hill of its own per robot) | {rates['hill']:,.0f} |")
+    print()
+    print(f"terrain profile / flat at N={TERRAIN_N}: {rates['profile'] / rates['flat']:.2f} (bar: 0.70); "
+          f"hill task / flat: {rates['hill'] / rates['flat']:.2f}")
 
 
 if __name__ == "__main__":

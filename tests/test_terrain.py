@@ -98,7 +98,9 @@ def test_level_profile_is_the_flat_model_exactly():
     level = Terrain.profile([-1.0, 0.0, 2.0, 5.0], [0.0, 0.0, 0.0, 0.0], check_contact=False)
     flat = package_run(Terrain.flat(), torques, 0.0, 2.0)
     on_level = package_run(level, torques, 0.0, 2.0)
-    np.testing.assert_array_equal(on_level, flat)
+    np.testing.assert_array_equal(on_level[:, :7], flat[:, :7])  # θ, θ̇, γ, γ̇, D_L, V_L, s
+    np.testing.assert_allclose(on_level[:, 7], flat[:, 7], rtol=0, atol=1e-13)  # X integrated, or R Δθ on flat
+    np.testing.assert_allclose(flat[:, 7], 0.145 * flat[:, 0], rtol=0, atol=1e-13)
     assert np.abs(flat[:, 0]).max() > 1.0
 
 

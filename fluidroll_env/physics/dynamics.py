@@ -140,35 +140,41 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
 @njit(**KERNEL_OPTIONS)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos_a, alpha_rate, p):
     """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11,
-    and the normal force N (newtons) that goes with them (`normal_force`).
+    and c = cos(φ + α), sn = sin(φ + α), which `normal_force` needs too.
 
     Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G − K;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G − K − W, with
-    c = cos(φ + α), sn = sin(φ + α), M11 = M22 = m_c r² − m_c R r c, M12 = m_c r²,
-    M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r², N21 = m_c R r φ̇² sn, G = m' g r sin φ
-    (true vertical), K = m_c R r sn α' θ̇² (curvature) and W = (M_b + m') g R sin α (the weight
-    along the path). The determinant is always negative. ``sin_a``, ``cos_a``, ``alpha_rate``
-    are sin α, cos α and α' = dα/dθ (rad/rad) at the robot's X (`terrain.slope_terms`).
+    M11 = M22 = m_c r² − m_c R r c, M12 = m_c r², M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r²,
+    N21 = m_c R r φ̇² sn, G = m' g r sin φ (true vertical), K = m_c R r sn α' θ̇² (curvature) and
+    W = (M_b + m') g R sin α (the weight along the path). The determinant is always negative.
+    ``sin_a``, ``cos_a``, ``alpha_rate`` are sin α, cos α and α' = dα/dθ (rad/rad) at the robot's
+    X (`terrain.slope_terms`). Where the path is level (α = α' = 0, the flat plane) this is §2's
+    system, operation for operation.
     """
     phi = theta + gamma
     cos_phi = math.cos(phi)
     sin_phi = math.sin(phi)
-    c = cos_phi * cos_a - sin_phi * sin_a  # cos(φ + α): exactly cos φ on the flat plane
-    sn = sin_phi * cos_a + cos_phi * sin_a  # sin(φ + α)
     phi_dot = theta_dot + gamma_dot
     a = p[P_INERTIA_A]
     b = p[P_INERTIA_B]
+    grav = p[P_GRAVITY_TORQUE] * sin_phi  # apparent mass, Eq. (22); true vertical
+    if sin_a == 0.0 and alpha_rate == 0.0:  # level ground: §2
+        c = cos_phi
+        sn = sin_phi
+        b1 = tau_gamma - grav  # row of γ
+        b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
+    else:
+        c = cos_phi * cos_a - sin_phi * sin_a  # cos(φ + α)
+        sn = sin_phi * cos_a + cos_phi * sin_a  # sin(φ + α)
+        curvature = b * sn * alpha_rate * theta_dot * theta_dot  # K
+        weight = p[P_PATH_WEIGHT] * sin_a  # W
+        b1 = tau_gamma - grav - curvature
+        b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight
     m11 = a - b * c  # = M22
     m21 = p[P_INERTIA_C] - 2.0 * b * c
-    grav = p[P_GRAVITY_TORQUE] * sin_phi  # apparent mass, Eq. (22)
-    curvature = b * sn * alpha_rate * theta_dot * theta_dot  # K, zero on the flat plane
-    weight = p[P_PATH_WEIGHT] * sin_a  # W, zero on the flat plane
-    b1 = tau_gamma - grav - curvature  # row of γ
-    b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight  # row of θ
     inv_det = 1.0 / (m11 * m11 - a * m21)
     theta_ddot = (b1 * m11 - a * b2) * inv_det
     gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
-    normal = normal_force(theta_dot, phi_dot, theta_ddot + gamma_ddot, c, sn, cos_a, alpha_rate, p)
-    return theta_ddot, gamma_ddot, normal
+    return theta_ddot, gamma_ddot, c, sn
 
 
 @njit(**KERNEL_OPTIONS)
@@ -185,7 +191,8 @@ def normal_force(theta_dot, phi_dot, phi_ddot, c, sn, cos_a, alpha_rate, p):
 @njit(**KERNEL_OPTIONS)
 def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, sin_a, cos_a,
                         alpha_rate, p):
-    """(θ̈, γ̈, N) given the pressure at the core and the slope terms; the integrator's inner right-hand side.
+    """(θ̈, γ̈, c, sn) given the pressure at the core and the slope terms; the integrator's inner right-hand side
+    (c, sn as in `body_accelerations`).
 
     Within a stroke the pressure depends on time only (through the rod velocity), so the
     integrator evaluates it once per stage time and shares it between stages.
@@ -196,7 +203,7 @@ def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_
 
 @njit(**KERNEL_OPTIONS)
 def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a, alpha_rate, p):
-    """(θ̈, γ̈, N) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6) on the terrain (§11)."""
+    """(θ̈, γ̈, c, sn) for the full model: fluid torque, Eq. (21), into Eqs. (5)–(6) on the terrain (§11)."""
     p_p, v_p = pressure_at_core(torque, rod_velocity, stroke, p)
     return body_derivatives_at(theta, theta_dot, gamma, gamma_dot, p_p, v_p, torque, sin_a, cos_a, alpha_rate, p)
 
@@ -205,8 +212,9 @@ def body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, t
 def contact_force_at(theta, theta_dot, gamma, gamma_dot, x, rod_velocity, stroke, torque, p, terrain):
     """N (newtons) of one robot at X = ``x`` (m) on its terrain row, under motor torque ``torque`` (N·m)."""
     sin_a, cos_a, alpha_rate = slope_terms(x, terrain, p[P_BODY_RADIUS])
-    return body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a, cos_a,
-                            alpha_rate, p)[2]
+    thdd, gadd, c, sn = body_derivatives(theta, theta_dot, gamma, gamma_dot, rod_velocity, stroke, torque, sin_a,
+                                         cos_a, alpha_rate, p)
+    return normal_force(theta_dot, theta_dot + gamma_dot, thdd + gadd, c, sn, cos_a, alpha_rate, p)
 
 
 # -- batched public API -----------------------------------------------------------
@@ -240,7 +248,7 @@ def _derivatives_kernel(state, torque, p, terrains, out):
         s = state[i]
         row = p[i]
         sin_a, cos_a, alpha_rate = slope_terms(s[HORIZONTAL_POSITION], terrains[i], row[P_BODY_RADIUS])
-        thdd, gadd, _ = body_derivatives(
+        thdd, gadd, _, _ = body_derivatives(
             s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[ROD_VELOCITY], s[STROKE], torque[i], sin_a, cos_a,
             alpha_rate, row,
         )

@@ -44,12 +44,13 @@ from .dynamics import (
     body_derivatives,
     body_derivatives_at,
     contact_force_at,
+    normal_force,
     pressure_at_core,
     terrain_rows,
 )
 from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 from .settings import IntegratorSettings
-from .terrain import T_CHECK_CONTACT, slope_terms
+from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms
 
 __all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "LOST_CONTACT",
            "FAILED"]
@@ -98,46 +99,63 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
     passes = 0
     lowest = math.inf
     radius = p[P_BODY_RADIUS]
+    level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
+    th_start, x_start = th, x
     pa, fa = pressure_at_core(torque, v0, stroke, p)
     for k in range(n):
         t0 = k * h
         pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
         pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
-        s1, c1, r1 = slope_terms(x, terrain, radius)
-        a1, b1, n1 = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
+        if level:
+            s1, c1, r1 = 0.0, 1.0, 0.0
+        else:
+            s1, c1, r1 = slope_terms(x, terrain, radius)
+        a1, b1, cc, sc = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
         if check:
-            lowest = min(lowest, n1)
+            lowest = min(lowest, normal_force(thd, thd + gad, a1 + b1, cc, sc, c1, r1, p))
         x1 = radius * thd * c1  # X' = R θ̇ cos α
         th2 = th + 0.5 * h * thd
         thd2 = thd + 0.5 * h * a1
         ga2 = ga + 0.5 * h * gad
         gad2 = gad + 0.5 * h * b1
-        s2, c2, r2 = slope_terms(x + 0.5 * h * x1, terrain, radius)
-        a2, b2, _ = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
+        if level:
+            s2, c2, r2 = 0.0, 1.0, 0.0
+        else:
+            s2, c2, r2 = slope_terms(x + 0.5 * h * x1, terrain, radius)
+        a2, b2, _, _ = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
         x2 = radius * thd2 * c2
         th3 = th + 0.5 * h * thd2
         thd3 = thd + 0.5 * h * a2
         ga3 = ga + 0.5 * h * gad2
         gad3 = gad + 0.5 * h * b2
-        s3, c3, r3 = slope_terms(x + 0.5 * h * x2, terrain, radius)
-        a3, b3, _ = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
+        if level:
+            s3, c3, r3 = 0.0, 1.0, 0.0
+        else:
+            s3, c3, r3 = slope_terms(x + 0.5 * h * x2, terrain, radius)
+        a3, b3, _, _ = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
         x3 = radius * thd3 * c3
         th4 = th + h * thd3
         thd4 = thd + h * a3
         ga4 = ga + h * gad3
         gad4 = gad + h * b3
-        s4, c4, r4 = slope_terms(x + h * x3, terrain, radius)
-        a4, b4, _ = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
+        if level:
+            s4, c4, r4 = 0.0, 1.0, 0.0
+        else:
+            s4, c4, r4 = slope_terms(x + h * x3, terrain, radius)
+        a4, b4, _, _ = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
         x4 = radius * thd4 * c4
         th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
         ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
         thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        x = x + h / 6.0 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
+        if not level:
+            x = x + h / 6.0 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
         pa, fa = pb, fb
         new_sector = _sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
+    if level:  # X' = R θ̇: RK4 moves X by exactly R times what it moves θ
+        x = x_start + radius * (th - th_start)
     return th, thd, ga, gad, x, passes, lowest
 
 
@@ -156,16 +174,18 @@ _E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 
 
 
 @njit(**KERNEL_OPTIONS)
-def _f(y, v, stroke, torque, p, terrain, out):
-    """Derivatives of y = (θ, θ̇, γ, γ̇, X) into ``out``; returns the normal force N there (newtons)."""
+def _f(y, v, stroke, torque, p, terrain, check, out):
+    """Derivatives of y = (θ, θ̇, γ, γ̇, X) into ``out``; returns the normal force N there (N; +inf unless ``check``)."""
     sin_a, cos_a, alpha_rate = slope_terms(y[4], terrain, p[P_BODY_RADIUS])
-    a, b, normal = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, sin_a, cos_a, alpha_rate, p)
+    a, b, c, sn = body_derivatives(y[0], y[1], y[2], y[3], v, stroke, torque, sin_a, cos_a, alpha_rate, p)
     out[0] = y[1]
     out[1] = a
     out[2] = y[3]
     out[3] = b
     out[4] = p[P_BODY_RADIUS] * y[1] * cos_a  # X' = R θ̇ cos α
-    return normal
+    if not check:
+        return math.inf
+    return normal_force(y[1], y[1] + y[3], a + b, c, sn, cos_a, alpha_rate, p)
 
 
 @njit(**KERNEL_OPTIONS)
@@ -189,7 +209,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
     ynew = np.empty(5)
     err = np.empty(5)
     lowest = math.inf
-    normal = _f(y, v0, stroke, torque, p, terrain, k[0])
+    normal = _f(y, v0, stroke, torque, p, terrain, check, k[0])
     if check:
         lowest = min(lowest, normal)
     # Initial step size, Hairer–Nørsett–Wanner II.4.
@@ -205,7 +225,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
     h = min(h, duration)
     for i in range(5):
         ytmp[i] = y[i] + h * k[0, i]
-    _f(ytmp, v0 + dv * h, stroke, torque, p, terrain, k[1])
+    _f(ytmp, v0 + dv * h, stroke, torque, p, terrain, False, k[1])
     d2 = 0.0
     for i in range(4):
         sc = atol + rtol * abs(y[i])
@@ -233,7 +253,7 @@ def _dopri5_segment(y, v0, dv, torque, stroke, duration, rtol, atol, p, terrain,
             if s == 6:
                 for i in range(5):
                     ynew[i] = ytmp[i]
-            normal = _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, terrain, k[s])
+            normal = _f(ytmp, v0 + dv * (t + _C[s] * h), stroke, torque, p, terrain, check and s == 6, k[s])
         for i in range(4):
             e = 0.0
             for j in range(7):
