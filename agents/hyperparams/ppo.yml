@@ -67,3 +67,36 @@ FluidRollSpeed-v0:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
+
+# Get out of a well too steep to climb: the robot must learn to pump (rock in time with its
+# motion). A long discount (0.995, a horizon of about 4 s) spans the swings that build up the
+# energy; the climb reward pays each new record of amplitude. Checked on training seeds >= 1e6.
+FluidRollPit-v0:
+  n_envs: 16
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 512
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
+# Over a hill too steep to climb slowly, to a goal beyond it; the hill is drawn per episode, and
+# the observation shows the ground from 1 m behind to 2 m ahead.
+FluidRollHill-v0:
+  n_envs: 16
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 512
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"

@@ -30,3 +30,35 @@ FluidRollSpeed-v0:
   gradient_steps: 4
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
+
+# The terrain tasks (get out of a well; over a hill to a goal): episodes of up to 500 steps, a
+# long discount so that the swings that build up energy pay.
+FluidRollPit-v0:
+  n_envs: 4
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.995
+  tau: 0.01
+  train_freq: 4
+  gradient_steps: 4
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+FluidRollHill-v0:
+  n_envs: 4
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.995
+  tau: 0.01
+  train_freq: 4
+  gradient_steps: 4
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"

@@ -75,8 +75,8 @@ class FluidRollEnv(gym.Env):
     The paper's rest state (θ = θ̇ = γ = γ̇ = 0, rod at rest at D_L = 0, stroke +1) plus
     uniform noise in ±`reset_noise_scale` on φ (rad), θ̇ and γ̇ (rad/s), drawn from
     `self.np_random`. `reset(options={"state": {...}})` sets any of `theta`, `theta_dot`,
-    `gamma`, `gamma_dot` exactly (|rates| ≤ 50 rad/s); the others take their rest values
-    and no noise is drawn.
+    `gamma`, `gamma_dot` exactly (|rates| ≤ 50 rad/s), and `horizontal_position` (X, m) on
+    a terrain; the others take their rest values and no noise is drawn.
 
     ## Episode End
 
@@ -85,22 +85,27 @@ class FluidRollEnv(gym.Env):
 
     `info`, after reset and every step, holds `theta`, `theta_dot`, `gamma`, `gamma_dot`
     (rad, rad/s), `rod_position` (m), `rod_velocity` (m/s), `stroke`, `x` = R θ (m),
+    `horizontal_position` X (m), `height` h(X) (m) and `slope_angle` α (rad) of the terrain
+    under the carrier's centre, `normal_force` (N, the ground's push, docs/model.md §11),
     `time` (s), `motor_torque` (N·m), `circulations` (passes of the core over the top
     since reset) and `upper_hemisphere` (cos φ < 0), so that swing is told from
-    circulation, `reward_terms` and `numerical_error`.
+    circulation, `reward_terms`, `numerical_error` and `lost_contact`.
 
     If the integration ever produces a non-finite or exploding state (possible only
     with extreme parameters), the step is undone (the state stays as it was, the reward
     is the control term alone), the episode is truncated and `info["numerical_error"]`
-    is True; it is False on every other step. The env never returns NaN.
+    is True; it is False on every other step. The env never returns NaN. On a terrain that
+    checks contact (every one but the flat default), a step in which the carrier would
+    leave the ground (normal force < 0) is undone the same way, with `info["lost_contact"]`.
 
     ## Arguments
 
     * `params`: a `FluidRollParams` (or a dict of its fields), the physics (default: Table I).
-    * `task`: `"distance"` (this page, the default), `"speed"` or `"goal"`, or a
-      `fluidroll_env.envs.tasks.Task`; the registered ids `FluidRollSpeed-v0` and
-      `FluidRollGoal-v0` pick the other two (see `fluidroll_env.envs.tasks` for their
-      observation extras, reward terms and termination).
+    * `task`: `"distance"` (this page, the default), `"speed"`, `"goal"`, `"pit"` or
+      `"hill"`, or a `fluidroll_env.envs.tasks.Task`; the registered ids
+      `FluidRollSpeed-v0`, `FluidRollGoal-v0`, `FluidRollPit-v0` and `FluidRollHill-v0`
+      pick the others (see `fluidroll_env.envs.tasks` for their observation extras, reward
+      terms and termination, and docs/terrain.md for the terrain tasks).
     * `randomize`: domain randomisation, drawn per episode from `self.np_random`: None
       (default), `"standard"` (±10 % on the masses, the viscosity and the screw
       efficiency, as `FluidRollRandom-v0`) or a dict such as
@@ -114,7 +119,9 @@ class FluidRollEnv(gym.Env):
       * `ctrl_cost_weight`: weight of the a²·dt torque cost (default 0.0);
       * `reset_noise_scale`: half-width of the start noise, rad and rad/s (default 0.05);
       * `integrator`: an `IntegratorSettings` or a dict of its fields (method and step
-        sizes of the integrator; default method "auto").
+        sizes of the integrator; default method "auto");
+      * `terrain`: a `fluidroll_env.Terrain` (or a dict such as `{"slope": 0.1}`), the
+        ground under the robot (default the flat plane; docs/terrain.md).
 
     ```python
     >>> import gymnasium as gym

@@ -38,7 +38,8 @@ class FluidRollVectorEnv(VectorEnv):
 
     Each sub-env has its own random generator: ``reset(seed=s)`` seeds sub-env i with
     ``s + i``, so sub-env i behaves exactly like ``gym.make("FluidRoll-v0")`` reset with seed
-    ``s + i`` and given the same actions. ``infos`` are in Gymnasium's vector form (an array
+    ``s + i`` and given the same actions (a task that draws its terrain per episode draws
+    each sub-env's own). ``infos`` are in Gymnasium's vector form (an array
     per key, with a ``_key`` mask). ``reset(options=...)`` accepts the single env's options
     (applied to every sub-env being reset) and ``"reset_mask"``, a bool array of the
     sub-envs to reset.
