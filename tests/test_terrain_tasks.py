@@ -268,3 +268,22 @@ def test_evaluate_reports_the_terrain_metrics(tmp_path):
     assert by_name["pd"]["time_to_escape"]["mean"] == pytest.approx(10.0)
     assert {"lost_contact", "circulations", "max_abs_position"} <= set(by_name["pump"])
     assert FluidRollParams()  # physics defaults untouched by the run
+
+
+def test_sb3_adapter_trains_on_hills_and_reports_each_sub_envs_terrain():
+    """make_sb3_env on the hill: get_attr("terrain") gives each sub-env's own hill, and an episode's last info
+    carries the task's outcome."""
+    from fluidroll_env.envs.sb3 import make_sb3_env
+
+    venv = make_sb3_env("FluidRollHill-v0", num_envs=2, seed=9)
+    venv.reset()
+    first, second = venv.get_attr("terrain")
+    assert first != second and not first.is_flat
+    for _ in range(600):
+        _, _, dones, infos = venv.step(np.ones((2, 1), dtype=np.float32))
+        if dones.any():
+            info = infos[int(np.flatnonzero(dones)[0])]
+            assert "success" in info and "terminal_observation" in info
+            break
+    else:
+        pytest.fail("no episode ended")

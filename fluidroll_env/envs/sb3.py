@@ -41,9 +41,9 @@ ENV_KWARGS = ("max_episode_steps", "params", "task", "randomize", "render_mode",
 """The env keyword arguments `FluidRollVecEnv` passes on to the vector env."""
 
 # Sub-env attributes that `get_attr` answers, and whether they are per sub-env.
-_SHARED_ATTRS = ("render_mode", "task", "settings", *EnvSettings.field_names(), "metadata", "spec",
-                 "observation_space", "action_space", "max_episode_steps")
-_PER_ENV_ATTRS = ("params", "state", "np_random")
+_SHARED_ATTRS = ("render_mode", "task", "settings", *(f for f in EnvSettings.field_names() if f != "terrain"),
+                 "metadata", "spec", "observation_space", "action_space", "max_episode_steps")
+_PER_ENV_ATTRS = ("params", "state", "np_random", "terrain")
 
 
 def _spec_kwargs(env_id: str) -> tuple[dict, int | None, gym.envs.registration.EnvSpec]:
@@ -166,6 +166,8 @@ class FluidRollVecEnv(VecEnv):
             return core.task
         if name == "settings":
             return core.settings
+        if name == "terrain":  # the episode's: a task may draw one per episode
+            return core.sim.row_terrains[i]
         if name in EnvSettings.field_names():
             return getattr(core.settings, name)
         if name == "metadata":
