@@ -2,9 +2,10 @@
 
 `FluidRollCore` adds to the batched `FluidRollSimulator` what makes it an environment: the
 task (observation extras, reward terms, termination, its terrain if it has one), the
-start-state sampler, domain randomisation and the observation. The Gymnasium single env is a core of one robot, the
-vector env a core of N, the SB3 adapter a reshaping of the vector env; they differ only in
-how they present arrays, so they agree by construction. Planners step clones of it.
+start-state sampler, domain randomisation and the observation. The Gymnasium single env is
+a core of one robot, the vector env a core of N, the SB3 adapter a reshaping of the vector
+env; they differ only in how they present arrays, so they agree by construction. Planners
+step clones of it.
 """
 
 from __future__ import annotations

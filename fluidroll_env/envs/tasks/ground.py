@@ -45,20 +45,25 @@ def reachable_height(robots: Robots) -> np.ndarray:
     return height + robots.climb_gain * robots.speed**2
 
 
-def _time_to_success(tr) -> float:
-    success = np.asarray(tr["success"], dtype=bool)
-    return float(tr["time"][np.argmax(success)]) if success.any() else float(tr["time"][-1])
-
-
-def terrain_metrics(time_key: str, time_label: str, goal: str) -> tuple[Metric, ...]:
+def terrain_metrics(time_key: str, time_label: str, goal: str, episode_seconds: float) -> tuple[Metric, ...]:
     """The metrics of a terrain task: success rate, time to success (named ``time_key``), top passes, lost contact.
 
-    ``goal`` says in words what success is (e.g. "passed the rim").
+    ``goal`` says in words what success is (e.g. "passed the rim"). An episode that never
+    succeeds counts at the task's episode length ``episode_seconds`` (s), or at its own end if
+    that came later, so that failing fast (leaving the ground) never looks quick.
     """
+
+    def time_to_success(tr) -> float:
+        success = np.asarray(tr["success"], dtype=bool)
+        if success.any():
+            return float(tr["time"][np.argmax(success)])
+        return max(float(tr["time"][-1]), episode_seconds)
+
     return (
         Metric("success", "success rate", "", f"1 if the carrier {goal}, else 0", lambda tr: float(tr["success"][-1])),
-        Metric(time_key, time_label, "s", f"time at which the carrier {goal} (the episode's length if it never did)",
-               _time_to_success),
+        Metric(time_key, time_label, "s",
+               f"time at which the carrier {goal} ({episode_seconds:g} s, the episode's length, if it never did)",
+               time_to_success),
         Metric("circulations", "circulations", "passes", "passes of the core over the top of the pipe",
                lambda tr: float(tr["circulations"][-1] - tr["circulations"][0])),
         Metric("lost_contact", "lost contact", "",

@@ -81,7 +81,7 @@ class HillTask(Task):
     extra_high = np.concatenate([[10.0], GROUND_HIGH]).astype(np.float32)
     variables = ("goal", "hill_height", "hill_slope_deg", "runup", "last_position", "reached")
     terms = ("progress", "goal", "time", "lift_off", "control")
-    metrics = terrain_metrics("time_to_goal", "time to goal", "reached the goal")
+    metrics = terrain_metrics("time_to_goal", "time to goal", "reached the goal", episode_seconds)
 
     def __init__(self, runup_range=(0.2, 1.5), height_range=(0.15, 0.35), slope_range_deg=(18.0, 30.0),
                  goal_beyond: float = 0.5, goal_bonus: float = 1.0, time_cost: float = 0.1, ctrl_weight: float = 0.01):

@@ -60,7 +60,7 @@ class PitTask(Task):
     extra_high = np.concatenate([[10.0], GROUND_HIGH]).astype(np.float32)
     variables = ("record_height", "escaped")
     terms = ("climb", "escape", "time", "lift_off", "control")
-    metrics = terrain_metrics("time_to_escape", "time to escape", "passed the rim") + (
+    metrics = terrain_metrics("time_to_escape", "time to escape", "passed the rim", episode_seconds) + (
         Metric("max_abs_position", "max |X|", "m", "largest distance from the bottom of the well reached",
                lambda tr: float(np.max(np.abs(tr["horizontal_position"])))),
     )
