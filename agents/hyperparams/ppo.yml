@@ -70,7 +70,8 @@ FluidRollSpeed-v0:
 
 # Get out of a well too steep to climb: the robot must learn to pump (rock in time with its
 # motion). A long discount (0.995, a horizon of about 4 s) spans the swings that build up the
-# energy; the climb reward pays each new record of amplitude. Checked on training seeds >= 1e6.
+# energy; the climb reward pays each new record of amplitude. On training seed 1,000,000 every
+# evaluation episode escapes from 100,000 steps on.
 FluidRollPit-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -86,7 +87,8 @@ FluidRollPit-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # Over a hill too steep to climb slowly, to a goal beyond it; the hill is drawn per episode, and
-# the observation shows the ground from 1 m behind to 2 m ahead.
+# the observation shows the ground from 1 m behind to 2 m ahead. Still learning at 600,000 steps
+# (40 % of episodes reach the goal, training seed 1,000,000).
 FluidRollHill-v0:
   n_envs: 16
   n_timesteps: !!float 2e6

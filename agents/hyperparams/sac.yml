@@ -32,7 +32,8 @@ FluidRollSpeed-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 # The terrain tasks (get out of a well; over a hill to a goal): episodes of up to 500 steps, a
-# long discount so that the swings that build up energy pay.
+# long discount so that the swings that build up energy pay. The pit is learned (every episode
+# escaped) by about 175,000 steps on training seed 1,000,001.
 FluidRollPit-v0:
   n_envs: 4
   n_timesteps: !!float 3e5
@@ -48,9 +49,10 @@ FluidRollPit-v0:
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
 
+# The hill needs longer than the pit: 160,000 steps were not enough to learn it (training seed 1e6).
 FluidRollHill-v0:
   n_envs: 4
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 300000
