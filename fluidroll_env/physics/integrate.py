@@ -50,7 +50,7 @@ from .dynamics import (
 )
 from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 from .settings import IntegratorSettings
-from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms
+from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms, slope_terms_near
 
 __all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "LOST_CONTACT",
            "FAILED"]
@@ -100,6 +100,7 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
     lowest = math.inf
     radius = p[P_BODY_RADIUS]
     level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
+    knot = -1  # the terrain knot last found: where the search for the next stage's starts
     th_start, x_start = th, x
     pa, fa = pressure_at_core(torque, v0, stroke, p)
     for k in range(n):
@@ -109,7 +110,7 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
         if level:
             s1, c1, r1 = 0.0, 1.0, 0.0
         else:
-            s1, c1, r1 = slope_terms(x, terrain, radius)
+            s1, c1, r1, knot = slope_terms_near(x, terrain, radius, knot)
         a1, b1, cc, sc = body_derivatives_at(th, thd, ga, gad, pa, fa, torque, s1, c1, r1, p)
         if check:
             lowest = min(lowest, normal_force(thd, thd + gad, a1 + b1, cc, sc, c1, r1, p))
@@ -121,7 +122,7 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
         if level:
             s2, c2, r2 = 0.0, 1.0, 0.0
         else:
-            s2, c2, r2 = slope_terms(x + 0.5 * h * x1, terrain, radius)
+            s2, c2, r2, knot = slope_terms_near(x + 0.5 * h * x1, terrain, radius, knot)
         a2, b2, _, _ = body_derivatives_at(th2, thd2, ga2, gad2, pm, fm, torque, s2, c2, r2, p)
         x2 = radius * thd2 * c2
         th3 = th + 0.5 * h * thd2
@@ -131,7 +132,7 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
         if level:
             s3, c3, r3 = 0.0, 1.0, 0.0
         else:
-            s3, c3, r3 = slope_terms(x + 0.5 * h * x2, terrain, radius)
+            s3, c3, r3, knot = slope_terms_near(x + 0.5 * h * x2, terrain, radius, knot)
         a3, b3, _, _ = body_derivatives_at(th3, thd3, ga3, gad3, pm, fm, torque, s3, c3, r3, p)
         x3 = radius * thd3 * c3
         th4 = th + h * thd3
@@ -141,7 +142,7 @@ def _rk4_segment(th, thd, ga, gad, x, v0, dv, torque, stroke, duration, h_max, p
         if level:
             s4, c4, r4 = 0.0, 1.0, 0.0
         else:
-            s4, c4, r4 = slope_terms(x + h * x3, terrain, radius)
+            s4, c4, r4, knot = slope_terms_near(x + h * x3, terrain, radius, knot)
         a4, b4, _, _ = body_derivatives_at(th4, thd4, ga4, gad4, pb, fb, torque, s4, c4, r4, p)
         x4 = radius * thd4 * c4
         th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
@@ -297,7 +298,7 @@ LOST_CONTACT = -2
 
 
 @njit(**KERNEL_OPTIONS)
-def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol):
+def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal):
     """Advance one robot's state (length-8 array, in place) by ``dt`` seconds at constant ``torque``.
 
     ``terrain`` is the robot's terrain row (`terrain.Terrain.row`). Returns the number of times
@@ -305,7 +306,10 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol):
     state or a rate above `BLOW_UP_RATE`, or could not reach ``dt`` within `MAX_SEGMENTS` stroke
     reversals; `LOST_CONTACT` if the terrain asks for the contact check and the normal force was
     negative at a substep or at the end. In both cases the state is left exactly as it was.
+    ``normal[0]`` receives the normal force at the end of an accepted step on a terrain that
+    checks contact (N), NaN otherwise.
     """
+    normal[0] = math.nan
     if method == 0:
         method = _DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else _RK4
     accel = p[P_ROD_GAIN] * abs(torque)
@@ -349,9 +353,10 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol):
     if not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0:
         return FAILED
     if check:
-        lowest = min(lowest, contact_force_at(th, thd, ga, gad, x, v, s, torque, p, terrain))
-        if not lowest >= 0.0:
+        end = contact_force_at(th, thd, ga, gad, x, v, s, torque, p, terrain)
+        if not min(lowest, end) >= 0.0:
             return LOST_CONTACT
+        normal[0] = end
     state[THETA] = th
     state[THETA_DOT] = thd
     state[GAMMA] = ga
@@ -365,8 +370,9 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol):
 
 @njit(**KERNEL_OPTIONS)
 def _advance_rows(states, torques, p, terrains, passes, dt, method, h_max, rtol, atol):
+    normal = np.empty(1)
     for i in range(states.shape[0]):
-        passes[i] = advance_one(states[i], torques[i], dt, p[i], terrains[i], method, h_max, rtol, atol)
+        passes[i] = advance_one(states[i], torques[i], dt, p[i], terrains[i], method, h_max, rtol, atol, normal)
 
 
 def _worker_count() -> int:

@@ -39,13 +39,13 @@ __all__ = ["FluidRollSimulator", "Snapshot"]
 
 
 @njit(**KERNEL_OPTIONS)
-def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque,
+def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque, normal,
                max_torque, dt, method, h_max, rtol, atol):
     """One control step of every robot, with its bookkeeping (the simulator's inner loop)."""
     for i in range(states.shape[0]):
         prev_theta[i] = states[i, THETA]
         torque = actions[i] * max_torque
-        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol)
+        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol, normal[i:i + 1])
         passes[i] = k
         motor_torque[i] = torque
         if k >= 0:  # a failed step is undone: the clock and the counter stay
@@ -54,16 +54,22 @@ def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circ
 
 
 @njit(**KERNEL_OPTIONS)
-def _ground_rows(states, torques, params, terrains, out):
-    """Height h(X) (m), slope angle α (rad) and normal force N (N) of every robot, docs/model.md §11."""
+def _ground_rows(states, torques, params, terrains, known_normal, out):
+    """Height h(X) (m), slope angle α (rad) and normal force N (N) of every robot, docs/model.md §11.
+
+    N is taken from ``known_normal`` where the step computed it (not NaN), else computed here.
+    """
     for i in range(states.shape[0]):
         s = states[i]
         x = s[HORIZONTAL_POSITION]
         h, dh, _ = path_shape(x, terrains[i])
         out[i, 0] = h
         out[i, 1] = math.atan(dh)
-        out[i, 2] = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
-                                     torques[i], params[i], terrains[i])
+        n = known_normal[i]
+        if n != n:
+            n = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
+                                 torques[i], params[i], terrains[i])
+        out[i, 2] = n
 
 
 @dataclass(frozen=True)
@@ -154,6 +160,7 @@ class FluidRollSimulator:
         self.prev_theta = np.zeros(n)
         self.task_state = np.zeros((n, int(task_state_size)))
         self.passes = np.zeros(n, dtype=np.int64)
+        self.normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
 
     @property
     def radius(self) -> np.ndarray:
@@ -189,6 +196,7 @@ class FluidRollSimulator:
     def start_row(self, row: int, state: np.ndarray) -> None:
         """Start a new episode of robot ``row`` from the physical ``state`` (8,): clock, torque and counter at 0."""
         self.states[row] = state
+        self.normal_force[row] = np.nan
         self.time[row] = 0.0
         self.motor_torque[row] = 0.0
         self.circulations[row] = 0
@@ -207,7 +215,7 @@ class FluidRollSimulator:
         run_rows(
             _step_rows,
             (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
-             self.circulations, self.motor_torque),
+             self.circulations, self.motor_torque, self.normal_force),
             (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol),
         )
         return self.passes < 0
@@ -235,6 +243,7 @@ class FluidRollSimulator:
             if name != "terrain_rows":
                 getattr(self, name)[:] = getattr(snapshot, name)
         self.terrains.assign(snapshot.row_terrains, snapshot.terrain_rows)
+        self.normal_force[:] = np.nan
         self.row_params[:] = list(snapshot.row_params) * n if len(snapshot) == 1 else list(snapshot.row_params)
 
     def clone(self, num_robots: int | None = None) -> FluidRollSimulator:
@@ -253,7 +262,8 @@ class FluidRollSimulator:
     def ground(self) -> np.ndarray:
         """(N, 3): each robot's height h(X) (m), slope angle α (rad) and normal force N (N) under its last torque."""
         out = np.empty((self.num_robots, 3))
-        run_rows(_ground_rows, (self.states, self.motor_torque, self.param_matrix, self.terrain_rows, out), ())
+        run_rows(_ground_rows, (self.states, self.motor_torque, self.param_matrix, self.terrain_rows,
+                                self.normal_force, out), ())
         return out
 
     def info(self, row: int) -> dict:
@@ -283,7 +293,8 @@ class FluidRollSimulator:
         """Robot ``row``'s height (m), slope angle (rad) and normal force (N), as in `ground`."""
         out = np.empty((1, 3))
         i = slice(row, row + 1)
-        _ground_rows(self.states[i], self.motor_torque[i], self.param_matrix[i], self.terrain_rows[i], out)
+        _ground_rows(self.states[i], self.motor_torque[i], self.param_matrix[i], self.terrain_rows[i],
+                     self.normal_force[i], out)
         return float(out[0, 0]), float(out[0, 1]), float(out[0, 2])
 
     def infos(self) -> dict:

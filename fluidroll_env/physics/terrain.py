@@ -33,7 +33,7 @@ from numba import njit
 
 __all__ = [
     "Terrain", "T_KNOTS", "T_CHECK_CONTACT", "T_HEADER", "KNOT_FIELDS", "path_shape", "slope_terms",
-    "path_profiles", "terrain_matrix",
+    "slope_terms_near", "knot_index", "shape_at", "path_profiles", "terrain_matrix",
 ]
 
 T_KNOTS = 0
@@ -50,24 +50,42 @@ _DEFAULT_BODY_RADIUS = 0.145  # R of Table I (m), the radius `from_ground` offse
 
 
 @njit(**_KERNEL)
-def path_shape(x, row):
-    """(h, h', h'') of the centre path at horizontal position ``x`` (m): height (m), slope, curvature term (1/m)."""
+def knot_index(x, row, hint):
+    """The last knot at or left of ``x`` (m), −1 left of the first; ``hint``, a guess (e.g. the last answer).
+
+    A robot moves little between two evaluations, so the hint, or a knot next to it, is almost
+    always right; otherwise the knots are searched by bisection.
+    """
     n = int(row[T_KNOTS])
-    if n == 0:
-        return 0.0, 0.0, 0.0
-    first = row[T_HEADER]
-    if x < first:  # straight extension on the left
-        d = x - first
-        return row[T_HEADER + 1] + row[T_HEADER + 2] * d, row[T_HEADER + 2], 0.0
+    if 0 <= hint < n and row[T_HEADER + KNOT_FIELDS * hint] <= x:
+        if hint == n - 1 or x < row[T_HEADER + KNOT_FIELDS * (hint + 1)]:
+            return hint
+        if hint + 1 == n - 1 or x < row[T_HEADER + KNOT_FIELDS * (hint + 2)]:
+            return hint + 1
+    elif 0 < hint < n and row[T_HEADER + KNOT_FIELDS * (hint - 1)] <= x:
+        return hint - 1
+    if n == 0 or x < row[T_HEADER]:
+        return -1
     lo = 0
     hi = n - 1
-    while lo < hi:  # the last knot at or left of x
+    while lo < hi:
         mid = (lo + hi + 1) // 2
         if row[T_HEADER + KNOT_FIELDS * mid] <= x:
             lo = mid
         else:
             hi = mid - 1
-    k = T_HEADER + KNOT_FIELDS * lo
+    return lo
+
+
+@njit(**_KERNEL)
+def shape_at(x, row, j):
+    """(h, h', h'') at ``x`` (m) from knot ``j`` = `knot_index` (x, row, ...): height (m), slope, h'' (1/m)."""
+    if row[T_KNOTS] == 0.0:
+        return 0.0, 0.0, 0.0
+    if j < 0:  # straight extension on the left
+        d = x - row[T_HEADER]
+        return row[T_HEADER + 1] + row[T_HEADER + 2] * d, row[T_HEADER + 2], 0.0
+    k = T_HEADER + KNOT_FIELDS * j
     d = x - row[k]
     c1 = row[k + 2]
     c2 = row[k + 3]
@@ -79,16 +97,30 @@ def path_shape(x, row):
 
 
 @njit(**_KERNEL)
+def path_shape(x, row):
+    """(h, h', h'') of the centre path at horizontal position ``x`` (m): height (m), slope, curvature term (1/m)."""
+    return shape_at(x, row, knot_index(x, row, -1))
+
+
+@njit(**_KERNEL)
+def slope_terms_near(x, row, radius, hint):
+    """`slope_terms` at ``x``, starting the knot search at ``hint``; also returns the knot found (the next hint)."""
+    if row[T_KNOTS] == 0.0:
+        return 0.0, 1.0, 0.0, -1
+    j = knot_index(x, row, hint)
+    _, dh, ddh = shape_at(x, row, j)
+    cos_a = 1.0 / math.sqrt(1.0 + dh * dh)
+    return dh * cos_a, cos_a, radius * ddh * cos_a * cos_a * cos_a, j
+
+
+@njit(**_KERNEL)
 def slope_terms(x, row, radius):
     """(sin α, cos α, α') at ``x``: the path's slope angle α = atan h'(X) and α' = dα/dθ = R κ, docs/model.md §11.
 
     κ = h'' / (1 + h'²)^(3/2) is the centre path's curvature (1/m), ``radius`` the carrier's R (m).
     """
-    if row[T_KNOTS] == 0.0:
-        return 0.0, 1.0, 0.0
-    _, dh, ddh = path_shape(x, row)
-    cos_a = 1.0 / math.sqrt(1.0 + dh * dh)
-    return dh * cos_a, cos_a, radius * ddh * cos_a * cos_a * cos_a
+    sin_a, cos_a, alpha_rate, _ = slope_terms_near(x, row, radius, -1)
+    return sin_a, cos_a, alpha_rate
 
 
 @njit(**_KERNEL)
