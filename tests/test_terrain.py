@@ -334,3 +334,15 @@ def test_terrain_values_compare_round_trip_and_name_themselves():
     assert repr(Terrain.slope(-0.1)) == "Terrain.slope(-0.1)" and repr(Terrain.flat()) == "Terrain.flat()"
     assert "3 knots" in repr(profile)
     assert Terrain.coerce("flat") == Terrain.coerce(None) == Terrain.flat()
+
+
+def test_knot_search_from_any_hint_finds_the_right_piece():
+    """The kernels' knot search gives the last knot at or left of X whatever knot it starts from."""
+    from fluidroll_env.physics.terrain import knot_index
+
+    x = np.sort(np.random.default_rng(5).uniform(-2.0, 2.0, 30))
+    row = Terrain.profile(x, np.zeros(30)).row(40)
+    for point in np.concatenate([np.random.default_rng(6).uniform(-3.0, 3.0, 200), x]):
+        expected = int(np.searchsorted(x, point, side="right")) - 1
+        for hint in (-1, 0, 5, expected - 1, expected, expected + 1, 29, 35):
+            assert knot_index(point, row, hint) == expected, (point, hint)
