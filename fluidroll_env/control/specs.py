@@ -9,6 +9,7 @@
 ``best-plan[:k=v,..]`` the best plan found by trajectory optimisation on the model, restarted
                        from several warm starts: a lower bound on the optimum (`TrajectoryOptimizer`)
 ``optimal[:k=v,...]``  the same as ``best-plan`` (its older name)
+``pump[:k=v,...]``     energy pumping: lean towards the motion until the energy suffices (`PumpController`)
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
 ``<run folder>``       a run of ``train.py`` (zoo layout): its ``best_model.zip``
@@ -28,6 +29,7 @@ from .external import is_external_spec, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import BestConstantTorque
+from .pump import PumpController
 
 __all__ = ["CONTROLLER_KINDS", "pd_gains", "make_controller"]
 
@@ -39,8 +41,8 @@ def pd_gains() -> tuple[str, ...]:
 
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
-    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in pd_gains())}]",
-    "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random]",
+    f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in pd_gains())}]", "pump[:lean=..,margin=..,band=..,kp=..,kd=..]",
+    "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random/pump/zero]",
     "optimal (= best-plan)", "<model>.zip", "<algo>:<model>.zip",
     "<run folder>", "<module>:<name>", "<file>.py:<name>",
 )
@@ -104,6 +106,12 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         opts = _options(spec, arg, {"kp": float, "kd": float, **dict.fromkeys(pd_gains(), float)})
         renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
         ctrl = PDController(**{renamed.get(k, k): v for k, v in opts.items()})
+        ctrl.name = spec
+        return ctrl
+    if kind == "pump":
+        opts = _options(spec, arg, {"lean": float, "margin": float, "band": float, "kp": float, "kd": float})
+        renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
+        ctrl = PumpController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
     if kind in ("best-plan", "optimal"):

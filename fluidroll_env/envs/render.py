@@ -3,8 +3,9 @@
 A picture shows the ground with distance ticks (the camera follows the carrier), the
 carrier with a spoke that makes its rotation visible, the pipe, the core (blue while it
 swings, orange once it has passed over the top), the motor torque as a bar, and time,
-distance, pattern and passes as text. What is drawn is a `RobotView`: plain values, taken
-from a live robot of a `FluidRollCore` (`RobotView.of_robot`) or from a recorded
+distance, pattern and passes as text. On a terrain other than flat the ground is its
+profile under and around the carrier, with ticks of the horizontal position X. What is
+drawn is a `RobotView`: plain values, taken from a live robot of a `FluidRollCore` (`RobotView.of_robot`) or from a recorded
 trajectory, so the same picture serves the envs' ``render()``, videos and the race of
 several controllers (`Lane`: a label and a shared distance track).
 
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics.dynamics import GAMMA, THETA
+from ..physics.dynamics import GAMMA, HORIZONTAL_POSITION, THETA
 from ..physics.params import FluidRollParams
 from ..physics.settings import EnvSettings
 
@@ -62,6 +63,8 @@ class RobotView:
         circulations: passes of the core over the top since the episode started.
         max_torque: the torque of a full gauge (N·m).
         body_radius, pipe_radius, core_diameter: the robot's R, r and D_c (m).
+        terrain: the robot's `Terrain` (None: flat ground).
+        horizontal_position: the centre's horizontal position X on the terrain (m).
     """
 
     theta: float
@@ -74,6 +77,8 @@ class RobotView:
     body_radius: float = _PAPER.body_radius
     pipe_radius: float = _PAPER.pipe_radius
     core_diameter: float = _PAPER.core_diameter
+    terrain: object = None
+    horizontal_position: float = 0.0
 
     @property
     def pattern(self) -> str:
@@ -89,7 +94,8 @@ class RobotView:
         return cls(theta=theta, phi=theta + float(sim.states[row, GAMMA]), motor_torque=float(sim.motor_torque[row]),
                    time=float(sim.time[row]), x=p.body_radius * theta, circulations=int(sim.circulations[row]),
                    max_torque=sim.settings.max_torque, body_radius=p.body_radius, pipe_radius=p.pipe_radius,
-                   core_diameter=p.core_diameter)
+                   core_diameter=p.core_diameter, terrain=sim.row_terrains[row],
+                   horizontal_position=float(sim.states[row, HORIZONTAL_POSITION]))
 
 
 @dataclass(frozen=True)
@@ -159,7 +165,10 @@ class Renderer:
         cy = self.ground_y - view.body_radius * scale
 
         surf.fill(PALETTE["sky"])
-        self.draw_ground(view.x, scale)
+        if view.terrain is None or view.terrain.is_flat:
+            self.draw_ground(view.x, scale)
+        else:
+            self._draw_terrain(view, scale, cx, cy)
         self._draw_robot(view, scale, cx, cy)
         self._draw_readout(view, lane)
         if lane is not None and lane.positions:
@@ -251,6 +260,31 @@ class Renderer:
             if i != lane.index:
                 pg.draw.rect(surf, PALETTE["ground"], (column(x), y, 2, h))
         pg.draw.rect(surf, lane.color, (mine, y - 3, 6, h + 3))
+
+    def _draw_terrain(self, view: RobotView, scale: float, cx: float, cy: float) -> None:
+        """The ground of ``view.terrain`` under the centre path, with ticks at every 0.1 m of horizontal position X
+        and the carrier's X and height; the carrier's centre stays at (cx, cy)."""
+        pg, surf, terrain = self.pygame, self.surface, view.terrain
+        x_now = view.horizontal_position
+        h_now = float(terrain.height(x_now))
+        half = self.width / 2 / scale + view.body_radius
+        centre_x = np.linspace(x_now - half, x_now + half, 241)
+        ground_x, ground_y = terrain.ground(centre_x, view.body_radius)
+        points = [(cx + (gx - x_now) * scale, cy - (gy - h_now) * scale) for gx, gy in zip(ground_x, ground_y)]
+        pg.draw.polygon(surf, PALETTE["earth"], points + [(points[-1][0], self.height), (points[0][0], self.height)])
+        pg.draw.lines(surf, PALETTE["ground"], False, points, 3)
+        minor, major = max(4, round(7 * self.layout)), max(6, round(14 * self.layout))
+        ticks = np.arange(math.ceil((x_now - half) / TICK_SPACING), math.floor((x_now + half) / TICK_SPACING) + 1)
+        tick_y = np.interp(ticks * TICK_SPACING, ground_x, ground_y)
+        for k, gx, gy in zip(ticks, ticks * TICK_SPACING, tick_y):
+            sx, sy = cx + (gx - x_now) * scale, cy - (gy - h_now) * scale
+            labelled = k % LABEL_EVERY == 0
+            pg.draw.line(surf, PALETTE["ground"], (sx, sy), (sx, sy + (major if labelled else minor)), 2)
+            if labelled:
+                label = self.font.render(f"X {gx:.1f} m", True, PALETTE["text"])
+                surf.blit(label, (sx - label.get_width() / 2, sy + major + 2))
+        text = self.font.render(f"X = {x_now:.3f} m, h = {h_now:+.3f} m", True, PALETTE["text"])
+        surf.blit(text, (self.width - text.get_width() - 14, self.height - text.get_height() - 6))
 
     def close(self):
         if self.window is not None:

@@ -32,7 +32,8 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
         "best-plan": {"mean_return": ..., "source": "evaluated", "controller": name} | null
       },
       "controllers": [
-        {"name": ..., "spec": ..., "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "best-plan" | "sb3"
+        {"name": ..., "spec": ...,
+         "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "pump" | "best-plan" | "sb3"
                  | <the class name of any other controller>,
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
@@ -72,6 +73,7 @@ from ..control import (
     PaperExponential,
     PDController,
     PolicyController,
+    PumpController,
     SB3Agent,
     TrajectoryOptimizer,
     ZeroTorque,
@@ -120,8 +122,8 @@ def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
 
 def _kind(controller: Controller) -> str:
     for cls, kind in ((BestConstantTorque, "const:best"), (ConstantTorque, "const"), (ZeroTorque, "zero"),
-                      (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "best-plan"),
-                      (SB3Agent, "sb3"), (PolicyController, "policy")):
+                      (PaperExponential, "paper-exp"), (PumpController, "pump"), (PDController, "pd"),
+                      (TrajectoryOptimizer, "best-plan"), (SB3Agent, "sb3"), (PolicyController, "policy")):
         if isinstance(controller, cls):
             return kind
     return type(controller).__name__
