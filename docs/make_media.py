@@ -6,7 +6,7 @@
 
 * ``picture``: ``docs/figures/fluidroll.png``, FluidRoll-v0 at 0.24 mN·m from rest, at the frame
   where the core is farthest forward;
-* ``envs``: ``docs/figures/envs/<id>.gif`` for every id of the registry, the ``pd`` controller
+* ``envs``: ``docs/figures/envs/<id>.gif`` for every id of the registry, the task's showcase controller
   on ``env.reset(seed=0)``, 360 × 240 pixels at 12.5 frames per second (real time);
 * ``race``: ``docs/figures/race.gif``, the ``videos/race.gif`` that
   ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
@@ -30,7 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import fluidroll_env  # noqa: E402,F401  (registers the envs)
-from fluidroll_env.envs.registry import ENV_IDS  # noqa: E402
+from fluidroll_env.envs.registry import ENV_IDS, TASKS  # noqa: E402
 from fluidroll_env.util.atomic import atomic_save  # noqa: E402
 
 FIGURES = os.path.join(ROOT, "docs", "figures")
@@ -57,13 +57,13 @@ def picture(figures: str = FIGURES) -> str:
 
 
 def envs(figures: str = FIGURES) -> list[str]:
-    """One GIF per registered id: the pd controller on the episode env.reset(seed=0)."""
+    """One GIF per registered id: the task's showcase controller (``Task.showcase``) on env.reset(seed=0)."""
     from fluidroll_env.studies.recording import record_episode
     from fluidroll_env.studies.video import controller_frames, write_gif
 
     paths = []
-    for env_id in ENV_IDS:
-        recording = record_episode(env_id, ["pd"], seed=0)
+    for env_id, kwargs in ENV_IDS.items():
+        recording = record_episode(env_id, [TASKS[kwargs["task"]].showcase], seed=0)
         every = 4
         frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240))) if k % every == 0)
         path = os.path.join(figures, "envs", f"{env_id}.gif")

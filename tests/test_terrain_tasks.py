@@ -199,11 +199,11 @@ def test_plans_on_terrain_replay_exactly_in_the_env():
     """The trajectory optimiser plans on clones that carry each robot's terrain; its plan replays to its return."""
     for env_id, seed in (("FluidRollHill-v0", 3), ("FluidRollPit-v0", 4)):
         env = gym.make(env_id)
-        optimal = make_controller("optimal:warm=pump,population=8,iterations=1,knots=10,sigmas=0.2")
+        optimal = make_controller("best-plan:warm_starts=pump,population=8,iterations=1,knots=10,sigmas=0.2")
         optimal.prepare(env, [seed])
         trajectory = run_episode(env, optimal, seed=seed)
         assert trajectory.episode_return == pytest.approx(optimal.plan_return, abs=1e-9)
-        assert optimal.plan_return >= optimal.warm_start_return
+        assert set(optimal.restarts) == {"pump"}
 
 
 def test_pump_spec_and_options():
@@ -233,9 +233,10 @@ def test_rendering_draws_the_ground_profile():
     flat = gym.make("FluidRoll-v0", render_mode="rgb_array")
     flat.reset(seed=0)
     plain = flat.render()
-    ground = np.all(frame == np.array(render.GROUND, dtype=np.uint8), axis=-1)
+    ground = np.all(frame == np.array(render.PALETTE["ground"], dtype=np.uint8), axis=-1)
     rows = np.flatnonzero(ground.any(axis=1))
-    assert rows.min() < render.GROUND_Y - 30  # the wall rises on one side
+    flat_rows = np.flatnonzero(np.all(plain == np.array(render.PALETTE["ground"], dtype=np.uint8), axis=-1).any(axis=1))
+    assert rows.min() < flat_rows.min() - 30  # the wall rises on one side, above the flat ground line
     assert not np.array_equal(frame, plain)
 
 

@@ -25,11 +25,14 @@ from .planning import (
     horizon_from,
     rollout_returns,
 )
+from .pump import PumpController
 
 __all__ = ["TrajectoryOptimizer", "WARM_STARTS"]
 
 WARM_STARTS = ("pd", "const:best", "random")
 """The default restarts of `TrajectoryOptimizer`, one search from each warm start."""
+OTHER_WARM_STARTS = ("pump", "zero")
+"""Warm starts to ask for by name besides the defaults: the pumping law (for terrain), and zero torque."""
 RANDOM_WARM_START_KNOTS = 10
 """Values of the piecewise-linear random warm start over the episode."""
 
@@ -69,7 +72,8 @@ class TrajectoryOptimizer(Controller):
     Warm starts (``warm_starts``, default `WARM_STARTS`): ``"pd"``, the sequence the
     `PDController` plays (run on a copy of the simulator); ``"const:best"``, the constant torque
     that rolls farthest on that episode alone; ``"random"``, a piecewise-linear sequence
-    through 10 evenly spaced values drawn uniformly in [-1, 1]; ``"zero"``; or any `Controller`.
+    through 10 evenly spaced values drawn uniformly in [-1, 1]; ``"pump"`` (`PumpController`); ``"zero"``; or any
+    `Controller`.
 
     Method of each restart: the cross-entropy method over residuals added to the warm start,
     in stages of increasing resolution. Stage i perturbs the best sequence so far by a
@@ -102,7 +106,7 @@ class TrajectoryOptimizer(Controller):
         elite_fraction: share of each round that moves the distribution.
         smoothing: weight of the new elite statistics in the update (0–1].
         seed: random seed.
-        warm_starts: the restarts: names of `WARM_STARTS` (and ``"zero"``) or controllers.
+        warm_starts: the restarts: names of `WARM_STARTS` or `OTHER_WARM_STARTS`, or controllers.
         progress: show a progress bar over the rounds.
     """
 
@@ -123,10 +127,10 @@ class TrajectoryOptimizer(Controller):
             warm_starts = (warm_starts,)
         warm_starts = tuple(warm_starts)
         names = [w if isinstance(w, str) else w.name for w in warm_starts]
-        bad = [w for w in warm_starts if isinstance(w, str) and w not in (*WARM_STARTS, "zero")]
+        bad = [w for w in warm_starts if isinstance(w, str) and w not in (*WARM_STARTS, *OTHER_WARM_STARTS)]
         if not warm_starts or bad or len(set(names)) != len(names):
-            raise ValueError(f"best-plan: warm_starts must be distinct names among {', '.join((*WARM_STARTS, 'zero'))} "
-                             f"or controllers, got {names}")
+            known = ", ".join((*WARM_STARTS, *OTHER_WARM_STARTS))
+            raise ValueError(f"best-plan: warm_starts must be distinct names among {known} or controllers, got {names}")
         self.population = int(population)
         self.iterations = int(iterations)
         self.knots = knots
@@ -219,7 +223,7 @@ class TrajectoryOptimizer(Controller):
             for j in range(n_ep):
                 actions[j] = m @ rngs[j].uniform(-1.0, 1.0, m.shape[1])
         elif warm != "zero":
-            controller = PDController() if warm == "pd" else warm
+            controller = {"pd": PDController, "pump": PumpController}[warm]() if isinstance(warm, str) else warm
             returns = np.zeros(n_ep)
             for j in range(n_ep):
                 actions[j], returns[j] = closed_loop_actions(env, controller, starts.take([j]), horizon)

@@ -5,9 +5,9 @@ carrier with a spoke that makes its rotation visible, the pipe, the core (blue w
 swings, orange once it has passed over the top), the motor torque as a bar, and time,
 distance, pattern and passes as text. On a terrain other than flat the ground is its
 profile under and around the carrier, with ticks of the horizontal position X. What is
-drawn is a `RobotView`: plain values, taken from a live robot of a `FluidRollCore` (`RobotView.of_robot`) or from a recorded
-trajectory, so the same picture serves the envs' ``render()``, videos and the race of
-several controllers (`Lane`: a label and a shared distance track).
+drawn is a `RobotView`: plain values, taken from a live robot of a `FluidRollCore`
+(`RobotView.of_robot`) or from a recorded trajectory, so the same picture serves the envs'
+``render()``, videos and the race of several controllers (`Lane`: a label and a shared distance track).
 
 The layout scales with the picture's height; 600 × 400 pixels is the envs' size.
 """

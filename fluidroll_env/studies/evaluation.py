@@ -270,6 +270,8 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence = ("const:0.27"
             for i, (spec, c) in enumerate(zip(specs, built))
         ]
         references = _references(env, runs, seeds, reference_scan)
+        env.reset(seed=seeds[plot_episode])
+        plotted_terrain = env.unwrapped.core.sim.row_terrains[0]  # drawn per episode on some tasks
     finally:
         env.close()
     results = _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, references)
@@ -278,7 +280,7 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence = ("const:0.27"
         if videos or replay:
             recording = Recording(env_id, seeds[plot_episode], [r.controller.name for r in runs],
                                   [r.trajectory for r in runs], env.unwrapped.core.sim.params,
-                                  env.unwrapped.max_torque, env.unwrapped.dt)
+                                  env.unwrapped.max_torque, env.unwrapped.dt, plotted_terrain)
             if videos:
                 write_videos(recording, os.path.join(out, "videos"), progress=progress)
             if replay:

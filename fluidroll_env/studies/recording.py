@@ -57,6 +57,7 @@ class Recording:
         params: the env's nominal `FluidRollParams` (the geometry drawn).
         max_torque: the env's torque at action 1 (N·m), a full gauge.
         dt: the control step (s), one frame.
+        terrain: the episode's `Terrain` (None: flat ground), drawn under every lane.
     """
 
     env_id: str
@@ -66,6 +67,7 @@ class Recording:
     params: FluidRollParams
     max_torque: float
     dt: float
+    terrain: object = None
 
     def __post_init__(self):
         if not self.trajectories or len(self.names) != len(self.trajectories):
@@ -87,7 +89,8 @@ class Recording:
         return RobotView(theta=float(tr["theta"][j]), phi=float(tr["theta"][j] + tr["gamma"][j]),
                          motor_torque=float(tr["motor_torque"][j]), time=float(frame * self.dt), x=float(tr["x"][j]),
                          circulations=int(tr["circulations"][j]), max_torque=self.max_torque,
-                         body_radius=p.body_radius, pipe_radius=p.pipe_radius, core_diameter=p.core_diameter)
+                         body_radius=p.body_radius, pipe_radius=p.pipe_radius, core_diameter=p.core_diameter,
+                         terrain=self.terrain, horizontal_position=float(tr["horizontal_position"][j]))
 
     def track_length(self) -> float:
         """The race track's length (m): the farthest any robot gets, rounded up to 0.5 m."""
@@ -122,7 +125,8 @@ def record_episode(env_id: str = "FluidRoll-v0", controllers: Sequence[str] = ("
         for controller in built:
             controller.prepare(env, [seed])
             trajectories.append(run_episode(env, controller, seed=seed))
-        return Recording(env_id, seed, [c.name for c in built], trajectories, env.unwrapped.core.sim.params,
-                         env.unwrapped.max_torque, env.unwrapped.dt)
+        sim = env.unwrapped.core.sim  # the env is still in the recorded episode
+        return Recording(env_id, seed, [c.name for c in built], trajectories, sim.params,
+                         env.unwrapped.max_torque, env.unwrapped.dt, sim.row_terrains[0])
     finally:
         env.close()

@@ -157,6 +157,7 @@ class Task:
         variables: names of the per-episode task variables (columns of ``robots.task_state``).
         terms: names of the reward terms `step` returns.
         metrics: the task's figures of merit, reported by the benchmark after `COMMON_METRICS`.
+        showcase: the controller spec that shows the task off in pictures (its best classical law).
         baseline_gains: the gains of the outer loop of the classical baseline (`lean_target`),
             with their defaults; the `pd` controller's options of the same names override them.
         makes_terrain: the task makes its own terrain (`episode_terrain`) and refuses the env's
@@ -171,6 +172,7 @@ class Task:
     variables: tuple[str, ...] = ()
     terms: tuple[str, ...] = ()
     metrics: tuple[Metric, ...] = ()
+    showcase = "pd"
     baseline_gains: Mapping[str, float] = {"target": -1.6}
     makes_terrain = False
 

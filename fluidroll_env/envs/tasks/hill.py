@@ -74,6 +74,7 @@ class HillTask(Task):
     """
 
     name = "hill"
+    showcase = "pump"
     episode_seconds = 10.0
     makes_terrain = True
     extra_observations = ("distance_to_goal",) + GROUND_OBSERVATIONS

@@ -53,6 +53,7 @@ class PitTask(Task):
     """
 
     name = "pit"
+    showcase = "pump"
     episode_seconds = 10.0
     makes_terrain = True
     extra_observations = ("position_over_rim",) + GROUND_OBSERVATIONS

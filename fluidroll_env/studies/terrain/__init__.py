@@ -29,7 +29,7 @@ __all__ = ["run_terrain_study", "main", "DEFAULT_CONTROLLERS", "TASK_IDS"]
 
 TASK_IDS = {"pit": "FluidRollPit-v0", "hill": "FluidRollHill-v0"}
 """The terrain tasks the study runs, by name."""
-DEFAULT_CONTROLLERS = ("const:0.24", "pd", "pump", "optimal:warm=pump,population=64,iterations=8")
+DEFAULT_CONTROLLERS = ("const:0.24", "pd", "pump", "best-plan:warm_starts=pump,population=64,iterations=8")
 """The controllers of the figures unless told otherwise."""
 
 
