@@ -46,21 +46,17 @@ def symbols(**overrides) -> dict:
     return c
 
 
-def rhs(t, x, torque, stroke, c):
-    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from docs/model.md §2–§6."""
-    k_rod = 2.0 * math.pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
+def fluid_torque(gamma_dot, v_rod, torque, stroke, c):
+    """τ_γ (N·m), the fluid's torque on the core under motor torque T_m, transcribed from docs/model.md §3–§6."""
     sign_T = 1.0 if torque >= 0 else -1.0
-    return [*body_rhs(x, abs(torque), sign_T, stroke, c), x[5], stroke * k_rod * abs(torque)]
+    return pump_fluid_torque(gamma_dot, v_rod, abs(torque), sign_T, stroke, c)
 
 
-def body_rhs(x, pump_torque, sign_T, stroke, c):
-    """d/dt of (θ, θ̇, γ, γ̇) when the screw is driven with ``pump_torque`` and the valves send the flow
-    in direction ``sign_T``; ``x`` holds (θ, θ̇, γ, γ̇, D_L, V_L)."""
-    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x[:6]
+def pump_fluid_torque(gamma_dot, v_rod, pump_torque, sign_T, stroke, c):
+    """τ_γ (N·m) when the screw is driven with ``pump_torque`` (N·m) and the valves send the flow in
+    direction ``sign_T`` (the ideal source: |T_m| and sign(T_m)), docs/model.md §3–§6."""
     pi = math.pi
     A_c = pi * (c["R"] - c["r"]) ** 2
-    v_c = 4.0 * pi * (c["R"] - c["r"]) ** 3 / 3.0
-    m_app = c["m_c"] - c["rho"] * v_c
     A_cl = pi * c["D_2"] ** 2 / 4.0 if stroke > 0 else pi * (c["D_2"] ** 2 - c["D_1"] ** 2) / 4.0
     A_il = pi * c["D_il"] ** 2 / 4.0
 
@@ -83,7 +79,31 @@ def body_rhs(x, pump_torque, sign_T, stroke, c):
         k_loss = f_p * L_eff / (c["D_c"] * c["g"]) + c["C_D"] * c["rho"] * A_c
     else:
         k_loss = f_p * L_eff * c["rho"] * A_c / c["D_c"] + c["C_D"] * c["rho"] * A_c
-    tau = -sign_T * c["r"] * P_p * A_c - 0.5 * c["r"] ** 3 * k_loss * gamma_dot * abs(gamma_dot)
+    return -sign_T * c["r"] * P_p * A_c - 0.5 * c["r"] ** 3 * k_loss * gamma_dot * abs(gamma_dot)
+
+
+def rod_gain(c) -> float:
+    """k_rod = 2π η / (m_L ℓ (1 + μ_L)), Eq. (8) (m/s² per N·m)."""
+    return 2.0 * math.pi * c["eta"] / (c["m_L"] * c["lead"] * (1.0 + c["mu_L"]))
+
+
+def apparent_core_mass(c) -> float:
+    """m' = m_c − ρ_f v_c, Eq. (22) (kg)."""
+    return c["m_c"] - c["rho"] * 4.0 * math.pi * (c["R"] - c["r"]) ** 3 / 3.0
+
+
+def rhs(t, x, torque, stroke, c):
+    """d/dt of (θ, θ̇, γ, γ̇, D_L, V_L), transcribed from docs/model.md §2–§6."""
+    sign_T = 1.0 if torque >= 0 else -1.0
+    return [*body_rhs(x, abs(torque), sign_T, stroke, c), x[5], stroke * rod_gain(c) * abs(torque)]
+
+
+def body_rhs(x, pump_torque, sign_T, stroke, c):
+    """d/dt of (θ, θ̇, γ, γ̇) when the screw is driven with ``pump_torque`` and the valves send the flow
+    in direction ``sign_T``; ``x`` holds (θ, θ̇, γ, γ̇, D_L, V_L)."""
+    theta, theta_dot, gamma, gamma_dot, _d_rod, v_rod = x[:6]
+    tau = pump_fluid_torque(gamma_dot, v_rod, pump_torque, sign_T, stroke, c)
+    m_app = apparent_core_mass(c)
 
     phi = theta + gamma
     co, sn = math.cos(phi), math.sin(phi)

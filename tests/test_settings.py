@@ -9,12 +9,15 @@ import numpy as np
 import pytest
 
 import fluidroll_env  # noqa: F401  (registers the envs)
-from fluidroll_env import EnvSettings, FluidRollEnv, FluidRollVectorEnv, IntegratorSettings
+from fluidroll_env import EnvSettings, FluidRollEnv, FluidRollVectorEnv, IntegratorSettings, Terrain
 from fluidroll_env.envs.sb3 import FluidRollVecEnv
 
 
 def _same_default(text: str, value) -> bool:
-    """Whether the documented default ``text`` (a number, a quoted string or integrator method, None) is ``value``."""
+    """Whether the documented default ``text`` (a number, a quoted string or integrator method, None, or
+    ``flat`` for the flat terrain without a contact check) is ``value``."""
+    if isinstance(value, Terrain):
+        return text == "flat" and value.is_flat and not value.check_contact
     if isinstance(value, IntegratorSettings):
         return text.strip('"') == value.method
     if isinstance(value, str):

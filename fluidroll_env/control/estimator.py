@@ -11,11 +11,13 @@ ring, the rod encoder and its last command (`fluidroll_env.physics.sensors`), no
   keeps unknown;
 * **prediction**: all particles are stepped together, in one call of the batched kernel, by a
   `FluidRollCore` of P robots with the env's physics, task, latency and motor, fed the commands
-  the controller issued (so each particle's delay line holds the same pending commands);
+  the controller issued (so each particle's delay line holds the same pending commands), on
+  the episode's terrain from where the task starts on it (the robot's map of its ground);
 * **update**: each particle is weighted by the likelihood of the reading the env returned
   (taken ``sensor_delay`` steps ago, so against the particle's state of that instant): Gaussian
   in the gyro (noise ``gyro_noise``, the particle's bias) and in the tilt (noise
-  ``tilt_noise``, the particle's own acceleration tilting it), and, for the quantised sensors,
+  ``tilt_noise``, the particle's own acceleration on its path tilting it,
+  `fluidroll_env.physics.sensors.tilts`), and, for the quantised sensors,
   a likelihood that is flat where the particle would give the same reading (its core within
   the Hall sensor's sector, its rod within half an encoder step) and falls off as a narrow
   Gaussian outside, plus the stroke's limit switch;
@@ -37,7 +39,7 @@ less process noise on γ̇ (0.3 rad/s) 1–3 of 30; 400 particles changed the me
 `estimate` returns the weighted mean (the core's angle as a circular mean) in the layout of
 the state observation, so that any controller written for the state can run on it
 (``pd-estimator``). The filter never reads the env's state: only its settings, nominal
-parameters, randomisation ranges and the observations.
+parameters, randomisation ranges, the episode's terrain and the observations.
 """
 
 from __future__ import annotations
@@ -47,9 +49,20 @@ import math
 import numpy as np
 
 from ..envs.core import FluidRollCore
-from ..physics.dynamics import GAMMA, GAMMA_DOT, ROD_POSITION, ROD_VELOCITY, STROKE, THETA, THETA_DOT, rest_state
+from ..physics.dynamics import (
+    GAMMA,
+    GAMMA_DOT,
+    HORIZONTAL_POSITION,
+    ROD_POSITION,
+    ROD_VELOCITY,
+    STROKE,
+    THETA,
+    THETA_DOT,
+    rest_state,
+)
 from ..physics.hardware import H_NO_LOAD_SPEED, H_SCREW_SPEED_GAIN
 from ..physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
+from ..physics.sensors import tilts
 from ..physics.settings import RANDOMIZABLE_SETTINGS
 from .planning import core_of
 
@@ -132,30 +145,34 @@ class ParticleFilter:
             process_noise = MODEL_ERROR_NOISE if ranges else (0.0,) * 6
         self.process_noise = np.array(process_noise, dtype=np.float64)
         self.noise_floor = (MODEL_ERROR_FLOOR if ranges else 1e-3) if noise_floor is None else float(noise_floor)
+        terrain = source.sim.row_terrains[0]  # the map: the ground of the episode (drawn per episode on some tasks)
         for i in range(n):
             if ranges:
                 values = {name: float(self.rng.uniform(low, high)) for name, low, high in ranges}
                 drawn = {k: values.pop(k) for k in list(values) if k in RANDOMIZABLE_SETTINGS}
                 sim.set_row_params(i, sim.params.replace(**values), settings.replace(**drawn) if drawn else None)
+            if sim.row_terrains[i] is not terrain:
+                sim.set_row_terrain(i, terrain)
             start = rest_state()
+            start[HORIZONTAL_POSITION] = source.task.start_position(terrain)
             scale = settings.reset_noise_scale
             start[GAMMA], start[THETA_DOT], start[GAMMA_DOT] = self.rng.uniform(-scale, scale, 3)
             sim.start_row(i, start)
         sim.task_state[:] = 0.0  # the filter does not estimate the task's own variables
         self.bias = self.rng.standard_normal(n) * settings.gyro_bias
         self.log_weights = np.zeros(n)
-        self.radius = sim.radius.copy()
-        self.gravity = np.array([p.gravity for p in sim.row_params])
         self.stroke_length = float(sim.params.stroke_length)
         delay = round(settings.sensor_delay / settings.dt)
         self._history = [self._quantities(sim.states[:, THETA_DOT].copy())] * (delay + 1)
         self.started = False
 
     def _quantities(self, prev_rate: np.ndarray) -> np.ndarray:
-        """(P, 6): θ, θ̇, θ̇ one step before, γ, D_L, s of every particle now (what the sensors read)."""
-        s = self.core.sim.states
-        return np.stack([s[:, THETA], s[:, THETA_DOT], prev_rate, s[:, GAMMA], s[:, ROD_POSITION], s[:, STROKE]],
-                        axis=1)
+        """(P, 5): θ̇, the noise-free tilt (θ̇ one step before was ``prev_rate``), γ, D_L, s of every particle now
+        (what the sensors read)."""
+        sim = self.core.sim
+        s = sim.states
+        tilt = tilts(s, prev_rate, sim.hardware.matrix, sim.param_matrix, sim.terrain_rows, self.settings.dt)
+        return np.stack([s[:, THETA_DOT], tilt, s[:, GAMMA], s[:, ROD_POSITION], s[:, STROKE]], axis=1)
 
     # -- filter ---------------------------------------------------------------------------------
     def predict(self, action) -> None:
@@ -172,10 +189,8 @@ class ParticleFilter:
         """Weight the particles by the likelihood of the sensor observation ``obs``; resample if they degenerate."""
         s = self.settings
         r = read_sensors(obs, self.stroke_length)
-        theta, rate, prev_rate, gamma, rod, stroke = self._history[0].T
-        dt = s.dt
+        rate, tilt, gamma, rod, stroke = self._history[0].T
         ll = -0.5 * ((r["gyro"] - rate - self.bias) / max(s.gyro_noise, self.noise_floor)) ** 2
-        tilt = theta - np.arctan2(self.radius * (rate - prev_rate) / dt, self.gravity)
         ll -= 0.5 * (_wrap(r["tilt"] - tilt) / max(s.tilt_noise, self.noise_floor)) ** 2
         half_sector = math.pi / s.hall_sensors
         outside = np.maximum(np.abs(_wrap(gamma - r["hall"])) - half_sector, 0.0)
@@ -210,8 +225,6 @@ class ParticleFilter:
         index = np.minimum(np.searchsorted(np.cumsum(w), positions), n - 1)
         self.core.restore(self.core.snapshot(index))
         self.bias = self.bias[index]
-        self.radius = self.radius[index]
-        self.gravity = self.gravity[index]
         self._history = [q[index] for q in self._history]
         self.log_weights = np.zeros(n)
         # Regularisation: a kernel of ``bandwidth`` times the posterior's spread keeps the copies apart.
@@ -251,7 +264,7 @@ class ParticleFilter:
         return out
 
     def state(self) -> np.ndarray:
-        """The weighted-mean physical state (7,) (θ, θ̇, γ, γ̇, D_L, V_L, s); φ = θ + γ averaged on the circle."""
+        """The weighted-mean physical state (8,) (θ, θ̇, γ, γ̇, D_L, V_L, s, X); φ = θ + γ averaged on the circle."""
         w = self.weights()
         s = self.core.sim.states
         out = w @ s

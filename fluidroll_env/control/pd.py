@@ -179,9 +179,13 @@ class PDController(Controller):
                           r["encoder"] / self.stroke_length, r["rod_rate"] / ROD_VELOCITY_SCALE, r["stroke"]])
         return np.concatenate([state, obs[base:]])
 
+    def law_torque(self, state: np.ndarray, info: dict) -> float:
+        """The law's torque (N·m, before clipping) for one robot's state observation ``state`` and ``info``."""
+        return float(self.torques(state)[0])
+
     def act(self, obs, info):
         state = self.state_observation(obs)
-        torque = float(self.torques(state)[0])
+        torque = self.law_torque(state, info)
         if self.motor is None:
             action = self.torque_action(torque)
         else:  # the DC motor: the voltage that gives this torque at the rod's speed

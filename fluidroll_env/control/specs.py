@@ -12,6 +12,7 @@
 ``best-plan[:k=v,..]`` the best plan found by trajectory optimisation on the model, restarted
                        from several warm starts: a lower bound on the optimum (`TrajectoryOptimizer`)
 ``optimal[:k=v,...]``  the same as ``best-plan`` (its older name)
+``pump[:k=v,...]``     energy pumping: lean towards the motion until the energy suffices (`PumpController`)
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
 ``<run folder>``       a run of ``train.py`` (zoo layout): its ``best_model.zip``
@@ -31,6 +32,7 @@ from .external import is_external_spec, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
 from .planning import BestConstantTorque
+from .pump import PumpController
 
 __all__ = ["CONTROLLER_KINDS", "pd_gains", "make_controller"]
 
@@ -43,7 +45,8 @@ def pd_gains() -> tuple[str, ...]:
 CONTROLLER_KINDS = (
     "zero", "const:<torque in mN·m>", "const:best", "paper-exp",
     f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in pd_gains())}]", "pd-estimator[:...,particles=..]", "pd-raw[:...]",
-    "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random]",
+    "pump[:lean=..,margin=..,band=..,kp=..,kd=..]",
+    "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random/pump/zero]",
     "optimal (= best-plan)", "<model>.zip", "<algo>:<model>.zip",
     "<run folder>", "<module>:<name>", "<file>.py:<name>",
 )
@@ -113,6 +116,12 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         if kind != "pd-raw":  # the estimator's own random numbers
             opts.setdefault("seed", seed)
         ctrl = PDController(source=source, **{renamed.get(k, k): v for k, v in opts.items()})
+        ctrl.name = spec
+        return ctrl
+    if kind == "pump":
+        opts = _options(spec, arg, {"lean": float, "margin": float, "band": float, "kp": float, "kd": float})
+        renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
+        ctrl = PumpController(**{renamed.get(k, k): v for k, v in opts.items()})
         ctrl.name = spec
         return ctrl
     if kind in ("best-plan", "optimal"):

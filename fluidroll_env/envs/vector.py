@@ -38,7 +38,8 @@ class FluidRollVectorEnv(VectorEnv):
 
     Each sub-env has its own random generator: ``reset(seed=s)`` seeds sub-env i with
     ``s + i``, so sub-env i behaves exactly like ``gym.make("FluidRoll-v0")`` reset with seed
-    ``s + i`` and given the same actions. ``infos`` are in Gymnasium's vector form (an array
+    ``s + i`` and given the same actions (a task that draws its terrain per episode draws
+    each sub-env's own). ``infos`` are in Gymnasium's vector form (an array
     per key, with a ``_key`` mask). ``reset(options=...)`` accepts the single env's options
     (applied to every sub-env being reset) and ``"reset_mask"``, a bool array of the
     sub-envs to reset.
@@ -194,8 +195,10 @@ class FluidRollVectorEnv(VectorEnv):
         """Gymnasium's vector info form: each key an (N,) array beside a ``_key`` mask."""
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
         reward_terms = {k: np.asarray(v, dtype=np.float64) for k, v in terms.items()}
-        numerical_error = np.asarray(failed, dtype=bool).copy()
-        return _with_masks({**arrays, "reward_terms": reward_terms, "numerical_error": numerical_error}, mask)
+        failed = np.asarray(failed, dtype=bool)
+        lost_contact = failed & self.core.sim.lost_contact
+        return _with_masks({**arrays, "reward_terms": reward_terms, "numerical_error": failed & ~lost_contact,
+                            "lost_contact": lost_contact}, mask)
 
     # -- rendering -----------------------------------------------------------------------
     def render(self):

@@ -58,23 +58,31 @@ SENSORS = 2
 
 
 @njit(**KERNEL_OPTIONS)
-def _advance_command(state, lag, command, duration, max_torque, p, hw, dc, method, h_max, rtol, atol):
-    """One command held over ``duration`` s: ``(passes, lag, impulse N·m·s, electrical J, mechanical J)``."""
+def _advance_command(state, lag, command, duration, max_torque, p, hw, terrain, dc, method, h_max, rtol, atol,
+                     normal):
+    """One command held over ``duration`` s: ``(passes, lag, impulse N·m·s, electrical J, mechanical J)``.
+
+    ``normal[0]`` receives the normal force at the end (N, docs/model.md §11), NaN if the part failed.
+    """
     if dc:
-        return advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, rtol, atol)
+        return advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method, h_max, rtol, atol,
+                          normal, True)
     torque = command * max_torque
-    passes = advance_one(state, torque, duration, p, method, h_max, rtol, atol)
+    passes = advance_one(state, torque, duration, p, terrain, method, h_max, rtol, atol, normal, True)
     return passes, lag, torque * duration, 0.0, 0.0
 
 
 @njit(**KERNEL_OPTIONS)
-def step_rows_hardware(states, actions, params, passes, prev_theta, time, circulations, motor_torque, hw, hw_state,
-                       rng, max_torque, dt, flags, method, h_max, rtol, atol):
+def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque,
+                       normal, hw, hw_state, rng, max_torque, dt, flags, method, h_max, rtol, atol):
     """One control step of every robot through its delay line, motor and sensors (the simulator's inner loop).
 
-    ``flags`` combines `DC_MOTOR` and `SENSORS`. ``motor_torque`` receives the mean signed motor
-    torque over the step (N·m). A robot whose integration fails is left exactly as it was
-    (state, delay line, lag, clock, readings), with ``passes`` −1.
+    ``flags`` combines `DC_MOTOR` and `SENSORS`; ``terrains`` are the robots' terrain rows.
+    ``motor_torque`` receives the mean signed motor torque over the step (N·m), ``normal`` the
+    normal force at its end under the command then acting (N, docs/model.md §11). A robot
+    whose step is refused, because its integration failed or, on a terrain that checks contact,
+    the carrier would have left the ground, is left exactly as it was (state, delay line, lag,
+    clock, readings), with ``passes`` `integrate.FAILED` or `integrate.LOST_CONTACT`.
     """
     dc = (flags & DC_MOTOR) != 0
     sensors = (flags & SENSORS) != 0
@@ -91,28 +99,27 @@ def step_rows_hardware(states, actions, params, passes, prev_theta, time, circul
         row[S_COMMANDS] = actions[i]
         k = S_COMMANDS + int(hw[i, H_DELAY_STEPS])
         first = hw[i, H_DELAY_FRACTION] * dt
-        p, h = params[i], hw[i]
+        p, h, terrain, n_out = params[i], hw[i], terrains[i], normal[i:i + 1]
         if first > 0.0:  # the older command for the first part of the step, then the newer one
-            n1, lag1, imp1, el1, mech1 = _advance_command(state, row[S_LAG], row[k + 1], first, max_torque, p, h, dc,
-                                                          method, h_max, rtol, atol)
-            n2, lag2, imp2, el2, mech2 = -1, lag1, 0.0, 0.0, 0.0
+            n1, lag1, imp1, el1, mech1 = _advance_command(state, row[S_LAG], row[k + 1], first, max_torque, p, h,
+                                                          terrain, dc, method, h_max, rtol, atol, n_out)
+            n2, lag2, imp2, el2, mech2 = n1, lag1, 0.0, 0.0, 0.0
             if n1 >= 0:
-                n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, row[k], dt - first, max_torque, p, h, dc,
-                                                              method, h_max, rtol, atol)
-            ok = n1 >= 0 and n2 >= 0
-            total, new_lag, impulse, electrical, mechanical = n1 + n2, lag2, imp1 + imp2, el1 + el2, mech1 + mech2
+                n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, row[k], dt - first, max_torque, p, h,
+                                                              terrain, dc, method, h_max, rtol, atol, n_out)
+            total = n1 + n2 if n2 >= 0 else n2  # else the refused part's code
+            new_lag, impulse, electrical, mechanical = lag2, imp1 + imp2, el1 + el2, mech1 + mech2
         else:
             total, new_lag, impulse, electrical, mechanical = _advance_command(
-                state, row[S_LAG], row[k], dt, max_torque, p, h, dc, method, h_max, rtol, atol)
-            ok = total >= 0
+                state, row[S_LAG], row[k], dt, max_torque, p, h, terrain, dc, method, h_max, rtol, atol, n_out)
         prev_theta[i] = saved[THETA]
-        if not ok:  # undo the step: the state and the delay line stay as they were
+        if total < 0:  # undo the step: the state and the delay line stay as they were
             for j in range(STATE_SIZE):
                 state[j] = saved[j]
             for j in range(S_COMMANDS, last):
                 row[j] = row[j + 1]
             row[last] = oldest
-            passes[i] = -1
+            passes[i] = total
             motor_torque[i] = actions[i] * max_torque
             continue
         passes[i] = total
@@ -123,14 +130,14 @@ def step_rows_hardware(states, actions, params, passes, prev_theta, time, circul
         time[i] += dt
         circulations[i] += total
         if sensors:
-            take_reading(i, states, row[S_PREV_THETA_DOT], hw, params, hw_state, rng, dt)
+            take_reading(i, states, row[S_PREV_THETA_DOT], hw, params, terrains, hw_state, rng, dt)
         row[S_PREV_THETA_DOT] = state[THETA_DOT]
 
 
 @njit(**KERNEL_OPTIONS)
-def _start_sensor_rows(rows, states, hw, params, hw_state, rng, dt):
+def _start_sensor_rows(rows, states, hw, params, terrains, hw_state, rng, dt):
     for i in rows:
-        start_readings(i, states, hw, params, hw_state, rng, dt)
+        start_readings(i, states, hw, params, terrains, hw_state, rng, dt)
 
 
 @dataclass(frozen=True)
@@ -194,12 +201,14 @@ class HardwareState:
         self.state[row, :S_BIAS] = 0.0
         self.state[row, S_PREV_THETA_DOT] = theta_dot
 
-    def start_sensors(self, rows, states: np.ndarray, param_matrix: np.ndarray, seeds, biases, dt: float) -> None:
-        """Seed the noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` and take a first reading."""
+    def start_sensors(self, rows, states: np.ndarray, param_matrix: np.ndarray, terrain_rows: np.ndarray, seeds,
+                      biases, dt: float) -> None:
+        """Seed the noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` and take a first reading
+        (of ``states`` on ``terrain_rows``, with the kernel parameters ``param_matrix``)."""
         rows = np.asarray(rows, dtype=np.int64)
         self.rng[rows] = np.asarray(seeds, dtype=np.uint64)
         self.state[rows, S_BIAS] = biases
-        _start_sensor_rows(rows, states, self.matrix, param_matrix, self.state, self.rng, dt)
+        _start_sensor_rows(rows, states, self.matrix, param_matrix, terrain_rows, self.state, self.rng, dt)
 
     def snapshot(self, index: np.ndarray) -> HardwareSnapshot:
         return HardwareSnapshot(*(getattr(self, f)[index].copy() for f in HardwareSnapshot.ARRAYS),

@@ -12,8 +12,11 @@ place of |T_m|, and the rod accelerates as V̇_L = s k_rod T (Eq. (8)).
 Between stroke reversals the rod's motion has a closed form (`fluidroll_env.physics.rod`); a
 reversal is where that motion reaches the end of the cylinder, found by a safeguarded Newton
 iteration, and handled exactly as for the ideal source (D_L to the end, V_L := 0, s := −s; the
-lag's state carries over). The rolling body is integrated between reversals by the same RK4
-or Dormand–Prince segments as the ideal source, with the pressure read from the closed form.
+lag's state carries over). The rolling body and its horizontal position X on the terrain are
+integrated between reversals by the same RK4 or Dormand–Prince segments as the ideal source
+(`integrate.body_segment`), with the pressure read from the closed form, and the step ends with
+the same checks (`integrate.finish_step`: a failed integration, and on a terrain that checks
+contact a negative normal force, docs/model.md §11, undo it).
 
 T never leaves ±T_stall: the rod starts every episode at rest and can never outrun the
 no-load speed (w ≤ ω_0 ℓ/2π), where T ≥ −T_stall holds; a state set by hand beyond it fails the
@@ -24,32 +27,45 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from .dynamics import GAMMA, GAMMA_DOT, KERNEL_OPTIONS, ROD_POSITION, ROD_VELOCITY, STROKE, THETA, THETA_DOT
+from .dynamics import (
+    GAMMA,
+    GAMMA_DOT,
+    HORIZONTAL_POSITION,
+    KERNEL_OPTIONS,
+    ROD_POSITION,
+    ROD_VELOCITY,
+    STROKE,
+    THETA,
+    THETA_DOT,
+)
 from .hardware import H_LAG_RATE, H_NO_LOAD_SPEED, H_SCREW_SPEED_GAIN, H_STALL_TORQUE
-from .integrate import BLOW_UP_RATE, DOPRI5, MAX_SEGMENTS, RK4, dopri5_segment, rk4_segment
+from .integrate import DOPRI5, FAILED, MAX_SEGMENTS, RK4, body_segment, finish_step
 from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 from .rod import dc_reversal_time, dc_rod, dc_rod_motion
+from .terrain import T_CHECK_CONTACT
 
 __all__ = ["advance_dc"]
 
 
 @njit(**KERNEL_OPTIONS)
-def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, rtol, atol):
-    """Advance one robot's state (length-7 array, in place) by ``duration`` s under the DC motor's command.
+def advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method, h_max, rtol, atol, normal, report):
+    """Advance one robot's state (length-8 array, in place) by ``duration`` s under the DC motor's command.
 
     Args:
-        state: (θ, θ̇, γ, γ̇, D_L, V_L, s), updated in place on success.
+        state: (θ, θ̇, γ, γ̇, D_L, V_L, s, X), updated in place on success.
         lag: the applied voltage fraction v at the start (used only with a lag).
         command: u ∈ [−1, 1], held over ``duration``.
         max_torque: the env's max_torque (N·m): T_stall where the hardware row does not set one.
-        p, hw: the robot's kernel parameter and hardware rows.
+        p, hw, terrain: the robot's kernel parameter, hardware and terrain rows.
         method, h_max, rtol, atol: the integrator settings (method 0: "auto").
+        normal, report: ``normal[0]`` receives the normal force at the end of an accepted step (N)
+            on a terrain that checks contact, or with ``report`` on any; NaN otherwise.
 
-    Returns ``(passes, lag, impulse, electrical, mechanical)``: top passes of the core (−1 if the
-    integration failed, the state then untouched), the voltage fraction at the end, the
+    Returns ``(passes, lag, impulse, electrical, mechanical)``: top passes of the core (`FAILED`
+    if the integration failed, `LOST_CONTACT` if the carrier would have left the ground,
+    docs/model.md §11; the state then untouched), the voltage fraction at the end, the
     integral of the signed motor torque over the time (N·m·s), the electrical energy the
     motor drew and the mechanical work it did on the screw (J; both negative while it brakes).
     """
@@ -68,7 +84,9 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
     h = min(h_max, 1.0 / (3.0 * lag_rate)) if lag_rate > 0.0 else h_max  # resolve the lag's transient
     v = lag if lag_rate > 0.0 else voltage
     stroke_length = p[P_STROKE_LENGTH]
+    check = terrain[T_CHECK_CONTACT] > 0.5
     th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
+    x = state[HORIZONTAL_POSITION]
     d = state[ROD_POSITION]
     vel = state[ROD_VELOCITY]
     s = state[STROKE]
@@ -77,12 +95,14 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
     impulse = 0.0
     electrical = 0.0
     mechanical = 0.0
+    lowest = math.inf
     for _ in range(MAX_SEGMENTS):
         if remaining <= 0.0:
             break
         w0 = max(s * vel, 0.0)
         if w0 * ratio > 1.0 + 1e-9:  # beyond the no-load speed: unreachable from an env's start
-            return -1, lag, 0.0, 0.0, 0.0
+            normal[0] = math.nan
+            return FAILED, lag, 0.0, 0.0, 0.0
         offset = v - voltage if lag_rate > 0.0 else 0.0
         rod = dc_rod(w0, gain, decay, voltage, offset, lag_rate, stall, ratio, no_load)
         t_rev = dc_reversal_time(rod, stroke_length - d if s > 0.0 else d, remaining)
@@ -91,13 +111,10 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
         w1 = w0
         x1 = 0.0
         if seg > 0.0:
-            if method == DOPRI5:
-                y = np.array((th, thd, ga, gad))
-                k, energy = dopri5_segment(y, rod, drive, s, seg, rtol, atol, p)
-                th, thd, ga, gad = y[0], y[1], y[2], y[3]
-            else:
-                th, thd, ga, gad, k, energy = rk4_segment(th, thd, ga, gad, rod, drive, s, seg, h, p)
+            th, thd, ga, gad, x, k, energy, low = body_segment(th, thd, ga, gad, x, rod, drive, s, seg, method, h,
+                                                               rtol, atol, p, terrain, check)
             passes += k
+            lowest = min(lowest, low)
             w1, x1, v1 = dc_rod_motion(rod, seg)
             impulse += (w1 - w0) / k_rod  # ∫ T dt, since w' = k_rod T
             mechanical += work_mass * 0.5 * (w1 * w1 - w0 * w0)  # ∫ T ω dt
@@ -113,9 +130,11 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
         remaining -= seg
         if not math.isfinite(thd):
             break
-    finite = math.isfinite(th) and math.isfinite(ga)
-    if not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0:
-        return -1, lag, 0.0, 0.0, 0.0
+    end = dc_rod(max(s * vel, 0.0), gain, decay, voltage, v - voltage if lag_rate > 0.0 else 0.0, lag_rate, stall,
+                 ratio, no_load)  # the rod from the end of the step on: the pressure at the core there
+    outcome = finish_step(th, thd, ga, gad, x, remaining, lowest, end, drive, s, p, terrain, check, report, normal)
+    if outcome < 0:
+        return outcome, lag, 0.0, 0.0, 0.0
     state[THETA] = th
     state[THETA_DOT] = thd
     state[GAMMA] = ga
@@ -123,4 +142,5 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, method, h_max, 
     state[ROD_POSITION] = d
     state[ROD_VELOCITY] = vel
     state[STROKE] = s
+    state[HORIZONTAL_POSITION] = x
     return passes, v, drive * impulse, electrical, mechanical

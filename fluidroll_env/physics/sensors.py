@@ -9,9 +9,12 @@ L steps observes the reading taken L steps ago. The readings, in physical units:
 gyro       the carrier's rate θ̇ + b + σ_g n (rad/s): white noise n, and a bias b drawn per
            episode with standard deviation ``gyro_bias``
 tilt       the carrier's orientation from the accelerometer at its centre (rad, wrapped to
-           [−π, π)): θ − atan2(R a, g) + σ_a n, where a is the carrier's mean angular
-           acceleration over the last step, so that the centre's acceleration R a tilts the
-           measured vertical as it does on the robot
+           [−π, π)): θ − atan2(f_x, f_z) + σ_a n, where f is the specific force the sensor
+           feels, the centre's acceleration less gravity (`accelerometer_tilt`): on the flat
+           plane θ − atan2(R a, g), a the carrier's mean angular acceleration over the last
+           step, so that the centre's acceleration R a tilts the measured vertical as it does
+           on the robot; on a terrain R a acts along the path (slope angle α) and the
+           centripetal R² κ θ̇² across it (docs/model.md §11)
 hall       the angle (rad, in the carrier's frame, wrapped) of the Hall sensor nearest the
            core: ``hall_sensors`` = M sensors at γ = 2π j / M, so the core's angle γ is known
            to ±π / M
@@ -35,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .dynamics import GAMMA, KERNEL_OPTIONS, ROD_POSITION, STROKE, THETA, THETA_DOT
+from .dynamics import GAMMA, HORIZONTAL_POSITION, KERNEL_OPTIONS, ROD_POSITION, STROKE, THETA, THETA_DOT
 from .hardware import (
     H_ENCODER_RESOLUTION,
     H_GRAVITY,
@@ -50,10 +53,12 @@ from .hardware import (
 )
 from .kernel_parameters import P_BODY_RADIUS, P_STROKE_LENGTH
 from .observation import ROD_VELOCITY_SCALE, THETA_DOT_SCALE
+from .terrain import slope_terms
 
 __all__ = [
     "READING_NAMES", "N_READINGS", "SENSOR_OBSERVATION_NAMES", "SENSOR_OBSERVATION_LOW", "SENSOR_OBSERVATION_HIGH",
-    "splitmix64", "normal_pair", "take_reading", "start_readings", "observe_sensors",
+    "splitmix64", "normal_pair", "accelerometer_tilt", "take_reading", "start_readings", "observe_sensors",
+    "tilts",
 ]
 
 READING_NAMES = ("gyro", "tilt", "hall", "encoder", "rod_rate", "stroke")
@@ -103,11 +108,30 @@ def _wrap(angle):
 
 
 @njit(**KERNEL_OPTIONS)
-def take_reading(i, states, prev_theta_dot, hw, p, hw_state, rng, dt):
+def accelerometer_tilt(theta, theta_dot, accel, x, terrain, radius, gravity):
+    """The accelerometer's tilt without noise (rad, not wrapped): θ − atan2(f_x, f_z).
+
+    f is the specific force at the carrier's centre (its acceleration less gravity, m/s²) in
+    the ground's frame: the centre at X = ``x`` (m) on its terrain row accelerates by R a along
+    the path (``accel`` a, rad/s², the sensor's low-pass filtered θ̈) and by R² κ θ̇² = R α' θ̇²
+    towards the path's centre of curvature, so f = R (a cos α − α' θ̇² sin α, a sin α + α' θ̇² cos α)
+    + (0, g) with α, α' the slope terms at X (docs/model.md §11). On the flat plane this is
+    θ − atan2(R a, g), operation for operation.
+    """
+    sin_a, cos_a, alpha_rate = slope_terms(x, terrain, radius)
+    centripetal = alpha_rate * theta_dot * theta_dot
+    along = radius * (accel * cos_a - centripetal * sin_a)
+    up = radius * (accel * sin_a + centripetal * cos_a) + gravity
+    return theta - math.atan2(along, up)
+
+
+@njit(**KERNEL_OPTIONS)
+def take_reading(i, states, prev_theta_dot, hw, p, terrains, hw_state, rng, dt):
     """Robot ``i``'s sensors read its state: the readings shift one slot back and slot 0 gets the new one.
 
-    ``prev_theta_dot`` is θ̇ at the previous control instant (rad/s). The readings are the
-    columns ``S_READINGS`` on of the hardware state matrix, slot by slot (newest first).
+    ``prev_theta_dot`` is θ̇ at the previous control instant (rad/s); ``terrains`` the robots'
+    terrain rows (the tilt sees the path's slope). The readings are the columns ``S_READINGS``
+    on of the hardware state matrix, slot by slot (newest first).
     """
     row = hw_state[i]
     for k in range(row.shape[0] - 1, S_READINGS + N_READINGS - 1, -1):
@@ -118,7 +142,9 @@ def take_reading(i, states, prev_theta_dot, hw, p, hw_state, rng, dt):
     r = S_READINGS
     row[r + R_GYRO] = s[THETA_DOT] + row[S_BIAS] + h[H_GYRO_NOISE] * n_gyro
     accel = (s[THETA_DOT] - prev_theta_dot) / dt  # mean over the last step: the sensor's low-pass filter
-    row[r + R_TILT] = _wrap(s[THETA] - math.atan2(p[i, P_BODY_RADIUS] * accel, h[H_GRAVITY]) + h[H_TILT_NOISE] * n_tilt)
+    tilt = accelerometer_tilt(s[THETA], s[THETA_DOT], accel, s[HORIZONTAL_POSITION], terrains[i], p[i, P_BODY_RADIUS],
+                              h[H_GRAVITY])
+    row[r + R_TILT] = _wrap(tilt + h[H_TILT_NOISE] * n_tilt)
     spacing = _TWO_PI / h[H_HALL_SENSORS]
     row[r + R_HALL] = _wrap(math.floor(_wrap(s[GAMMA]) / spacing + 0.5) * spacing)
     resolution = h[H_ENCODER_RESOLUTION]
@@ -129,15 +155,37 @@ def take_reading(i, states, prev_theta_dot, hw, p, hw_state, rng, dt):
 
 
 @njit(**KERNEL_OPTIONS)
-def start_readings(i, states, hw, p, hw_state, rng, dt):
+def start_readings(i, states, hw, p, terrains, hw_state, rng, dt):
     """The readings of robot ``i`` at the start of an episode: every slot holds the first reading (rates 0)."""
     resolution = hw[i, H_ENCODER_RESOLUTION]
     d = states[i, ROD_POSITION]
     row = hw_state[i]
     row[S_READINGS + R_ENCODER] = d if resolution == 0.0 else math.floor(d / resolution + 0.5) * resolution
-    take_reading(i, states, states[i, THETA_DOT], hw, p, hw_state, rng, dt)  # no acceleration before
+    take_reading(i, states, states[i, THETA_DOT], hw, p, terrains, hw_state, rng, dt)  # no acceleration before
     for k in range(S_READINGS + N_READINGS, row.shape[0]):
         row[k] = row[S_READINGS + (k - S_READINGS) % N_READINGS]
+
+
+@njit(**KERNEL_OPTIONS)
+def _tilt_rows(states, prev_theta_dot, hw, p, terrains, dt, out):
+    for i in range(states.shape[0]):
+        s = states[i]
+        accel = (s[THETA_DOT] - prev_theta_dot[i]) / dt
+        out[i] = accelerometer_tilt(s[THETA], s[THETA_DOT], accel, s[HORIZONTAL_POSITION], terrains[i],
+                                    p[i, P_BODY_RADIUS], hw[i, H_GRAVITY])
+
+
+def tilts(states: np.ndarray, prev_theta_dot: np.ndarray, hw: np.ndarray, p: np.ndarray, terrains: np.ndarray,
+          dt: float) -> np.ndarray:
+    """(N,) the noise-free tilt (rad, not wrapped) each robot's accelerometer reads (`accelerometer_tilt`).
+
+    ``states`` (N, 8), ``prev_theta_dot`` (N,) θ̇ one control step (``dt`` s) before (rad/s), and
+    the robots' hardware, kernel parameter and terrain rows; what a model-based estimator
+    predicts the tilt to be.
+    """
+    out = np.empty(states.shape[0])
+    _tilt_rows(states, np.ascontiguousarray(prev_theta_dot, dtype=np.float64), hw, p, terrains, float(dt), out)
+    return out
 
 
 @njit(**KERNEL_OPTIONS)

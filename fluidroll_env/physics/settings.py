@@ -1,9 +1,9 @@
 """The settings of a FluidRoll environment apart from the rolling body's physics.
 
 `EnvSettings` is the one place where the env options (the control step, the torque scale,
-the torque cost, the start noise, the integrator, and the prototype's hardware: action
-latency, the motor model, the sensors) are defined, defaulted and validated. The single env,
-the vector env, the SB3 adapter, the simulator and the planners all take one `EnvSettings`
+the torque cost, the start noise, the integrator, the terrain, and the prototype's hardware:
+action latency, the motor model, the sensors) are defined, defaulted and validated. The single
+env, the vector env, the SB3 adapter, the simulator and the planners all take one `EnvSettings`
 value; ``gym.make(id, dt=0.01)`` builds it from keyword arguments with
 `EnvSettings.from_kwargs`. `IntegratorSettings` is its nested value for the integrator.
 """
@@ -16,6 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .terrain import Terrain
 
 __all__ = [
     "EnvSettings", "IntegratorSettings", "INTEGRATOR_METHODS", "RUNTIME_SETTABLE", "check_number", "MOTORS",
@@ -113,6 +115,9 @@ class EnvSettings:
     ``ctrl_cost_weight``    reward per s 0.0          weight of the torque cost −w a² dt of the distance task
     ``reset_noise_scale``   rad, rad/s   0.05         half-width of the uniform start noise on φ, θ̇ and γ̇
     ``integrator``          –            "auto"       an `IntegratorSettings` (or a dict of its fields)
+    ``terrain``             –            flat         the `Terrain` under the robot (or a dict such as
+                                                      ``{"slope": 0.1}``), docs/model.md §11; tasks that
+                                                      draw their own terrain refuse any other than flat
     ``motor``               –            "torque"     ``"torque"``: the action is the torque (the paper's
                                                       ideal source); ``"dc"``: the action is the voltage
                                                       fraction u of a DC motor, T = T_stall (|u| − ω/ω_0)
@@ -164,6 +169,7 @@ class EnvSettings:
     ctrl_cost_weight: float = 0.0
     reset_noise_scale: float = 0.05
     integrator: IntegratorSettings = field(default_factory=IntegratorSettings)
+    terrain: Terrain = field(default_factory=Terrain.flat)
     motor: str = "torque"
     observation: str = "state"
     action_delay: float = 0.0
@@ -183,6 +189,7 @@ class EnvSettings:
         for name in ("ctrl_cost_weight", "reset_noise_scale"):
             object.__setattr__(self, name, check_number(name, getattr(self, name), inclusive=True))
         object.__setattr__(self, "integrator", IntegratorSettings.coerce(self.integrator))
+        object.__setattr__(self, "terrain", Terrain.coerce(self.terrain))
         for name, choices in (("motor", MOTORS), ("observation", OBSERVATIONS)):
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
@@ -245,8 +252,11 @@ class EnvSettings:
         return self.from_kwargs(self, **changes)
 
     def to_dict(self) -> dict:
-        """The settings as plain values (the integrator as a dict), for configs and JSON."""
-        return dataclasses.asdict(self)
+        """The settings as plain values (the integrator and the terrain as dicts), for configs and JSON."""
+        out = {f: getattr(self, f) for f in self.field_names()}
+        out["integrator"] = dataclasses.asdict(self.integrator)
+        out["terrain"] = self.terrain.to_dict()
+        return out
 
 
 _SETTING_NAMES = tuple(f.name for f in dataclasses.fields(EnvSettings))

@@ -1,7 +1,7 @@
 """The batched simulator: N robots stepped together through the compiled integrator.
 
-`FluidRollSimulator` owns the whole state of N robots (physical state, parameters, clock,
-counters, and the task variables of whoever drives it), steps them under zero-order-hold
+`FluidRollSimulator` owns the whole state of N robots (physical state, parameters, terrain,
+clock, counters, and the task variables of whoever drives it), steps them under zero-order-hold
 torques, and can `snapshot`, `restore` and `clone` that state, so that planners and
 estimators step exact copies of an episode without a private copy of the simulator. It
 knows nothing of tasks, rewards or observations: the env layer builds those on top.
@@ -18,31 +18,36 @@ from numba import njit
 from .dynamics import (
     GAMMA,
     GAMMA_DOT,
+    HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
     ROD_POSITION,
     ROD_VELOCITY,
     STROKE,
     THETA,
     THETA_DOT,
+    contact_force_at,
     rest_state,
 )
 from .hardware_state import DC_MOTOR, SENSORS, HardwareSnapshot, HardwareState, step_rows_hardware
-from .integrate import advance_one, run_rows
+from .integrate import LOST_CONTACT, advance_one, run_rows
 from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
+from .robot_terrains import RobotTerrains, padded
 from .settings import EnvSettings
+from .terrain import Terrain, path_shape
 
 __all__ = ["FluidRollSimulator", "Snapshot"]
 
 
 @njit(**KERNEL_OPTIONS)
-def _step_rows(states, actions, params, passes, prev_theta, time, circulations, motor_torque,
+def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque, normal,
                max_torque, dt, method, h_max, rtol, atol):
     """One control step of every robot, with its bookkeeping (the simulator's inner loop)."""
     for i in range(states.shape[0]):
         prev_theta[i] = states[i, THETA]
         torque = actions[i] * max_torque
-        k = advance_one(states[i], torque, dt, params[i], method, h_max, rtol, atol)
+        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol, normal[i:i + 1],
+                        False)
         passes[i] = k
         motor_torque[i] = torque
         if k >= 0:  # a failed step is undone: the clock and the counter stay
@@ -50,16 +55,38 @@ def _step_rows(states, actions, params, passes, prev_theta, time, circulations, 
             circulations[i] += k
 
 
+@njit(**KERNEL_OPTIONS)
+def _ground_rows(states, torques, params, terrains, known_normal, out):
+    """Height h(X) (m), slope angle α (rad) and normal force N (N) of every robot, docs/model.md §11.
+
+    N is taken from ``known_normal`` where the step computed it (not NaN), else computed here.
+    """
+    for i in range(states.shape[0]):
+        s = states[i]
+        x = s[HORIZONTAL_POSITION]
+        h, dh, _ = path_shape(x, terrains[i])
+        out[i, 0] = h
+        out[i, 1] = math.atan(dh)
+        n = known_normal[i]
+        if n != n:
+            n = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
+                                 torques[i], params[i], terrains[i])
+        out[i, 2] = n
+
+
 @dataclass(frozen=True)
 class Snapshot:
     """A copy of the whole state of some robots of a `FluidRollSimulator`, one row per robot.
 
-    ``states`` (n, 7) physical state in the column order of `dynamics`; ``time`` (n,) s since
+    ``states`` (n, 8) physical state in the column order of `dynamics`; ``time`` (n,) s since
     the episode started; ``motor_torque`` (n,) N·m of the last step; ``circulations`` (n,)
     passes over the top; ``task_state`` (n, k) the task variables; ``param_matrix`` (n, K) and
     ``row_params`` the parameters of each robot (they differ under domain randomisation);
-    ``hardware`` the prototype's hardware state (delay line, motor lag, sensor readings and
-    noise generator; `HardwareSnapshot`), or None when the simulator has none.
+    ``terrain_rows`` (n, width) and ``row_terrains`` the terrain of each robot (tasks may draw
+    one per episode); ``normal_force`` (n,) N at the end of the last step where the step
+    computed it (NaN: computed when asked, docs/model.md §11); ``hardware`` the prototype's
+    hardware state (delay line, motor lag, sensor readings and noise generator;
+    `HardwareSnapshot`), or None when the simulator has none.
     """
 
     states: np.ndarray
@@ -68,10 +95,15 @@ class Snapshot:
     circulations: np.ndarray
     task_state: np.ndarray
     param_matrix: np.ndarray
+    terrain_rows: np.ndarray
+    normal_force: np.ndarray
     row_params: tuple
+    row_terrains: tuple
     hardware: HardwareSnapshot | None = None
 
-    _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix")
+    _ARRAYS = ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix", "terrain_rows",
+               "normal_force")
+    _STATE = _ARRAYS[:-1]  # what `key` identifies: the normal force follows from the rest
 
     def __len__(self) -> int:
         return self.states.shape[0]
@@ -81,22 +113,25 @@ class Snapshot:
         index = np.asarray(index, dtype=np.int64).reshape(-1)
         hardware = None if self.hardware is None else self.hardware.take(index)
         return Snapshot(*(getattr(self, f)[index] for f in self._ARRAYS), tuple(self.row_params[i] for i in index),
-                        hardware)
+                        tuple(self.row_terrains[i] for i in index), hardware)
 
     @classmethod
     def concatenate(cls, parts) -> Snapshot:
         """The rows of several snapshots, one after the other."""
         parts = list(parts)
-        arrays = [np.concatenate([getattr(p, f) for p in parts]) for f in cls._ARRAYS]
+        width = max(p.terrain_rows.shape[1] for p in parts)
+        arrays = [np.concatenate([padded(p.terrain_rows, width) if f == "terrain_rows" else getattr(p, f)
+                                  for p in parts]) for f in cls._ARRAYS]
         with_hardware = {p.hardware is not None for p in parts}
         if len(with_hardware) > 1:
             raise ValueError("cannot concatenate snapshots with and without hardware state")
         hardware = HardwareSnapshot.concatenate([p.hardware for p in parts]) if with_hardware == {True} else None
-        return cls(*arrays, tuple(params for p in parts for params in p.row_params), hardware)
+        return cls(*arrays, tuple(params for p in parts for params in p.row_params),
+                   tuple(t for p in parts for t in p.row_terrains), hardware)
 
     def key(self, row: int = 0) -> bytes:
         """Bytes that identify row ``row``'s full state (a plan from it is valid for exactly that state)."""
-        key = b"".join(np.ascontiguousarray(getattr(self, f)[row]).tobytes() for f in self._ARRAYS)
+        key = b"".join(np.ascontiguousarray(getattr(self, f)[row]).tobytes() for f in self._STATE)
         return key if self.hardware is None else key + self.hardware.key(row)
 
 
@@ -107,17 +142,21 @@ class FluidRollSimulator:
         num_robots: batch size N.
         params: the nominal `FluidRollParams` (or a mapping of field overrides), shared by all
             robots until `set_row_params` gives one robot its own (domain randomisation).
-        settings: the `EnvSettings` (control step, torque scale, integrator, hardware, ...).
+        settings: the `EnvSettings` (control step, torque scale, integrator, terrain, hardware, ...);
+            the terrain of ``settings`` is every robot's until `set_row_terrain` gives one its own.
         task_state_size: number of per-robot task variables the simulator stores for its driver.
         hardware: keep the prototype's hardware state (`HardwareState`: latency, DC motor,
             sensors) and step through it; default: when ``settings.uses_hardware``. With it
             off the simulator is exactly the paper's model.
 
-    Attributes (arrays with one row per robot): ``states`` (N, 7) float64 in the column
-    order of `fluidroll_env.physics.dynamics`; ``time`` (s); ``motor_torque`` (N·m) of the last
-    step; ``circulations``, passes over the top since the episode started; ``prev_theta``, θ
-    before the last step (rad); ``task_state`` (N, k), the task variables; ``hardware``, the
-    `HardwareState` or None. ``settings`` may be replaced by another `EnvSettings` between steps.
+    Attributes (arrays with one row per robot): ``states`` (N, 8) float64 in the column
+    order of `fluidroll_env.physics.dynamics` (the last column is X, the centre's horizontal
+    position, m); ``time`` (s); ``motor_torque`` (N·m) of the last step; ``circulations``, passes
+    over the top since the episode started; ``prev_theta``, θ before the last step (rad);
+    ``task_state`` (N, k), the task variables; ``terrain_rows`` (N, width), the kernel rows of
+    each robot's terrain; ``lost_contact``, the robots whose last step was refused because the
+    carrier would have left the ground (docs/model.md §11); ``hardware``, the `HardwareState` or
+    None. ``settings`` may be replaced by another `EnvSettings` between steps.
     """
 
     def __init__(self, num_robots: int, params=None, settings: EnvSettings | None = None, task_state_size: int = 0,
@@ -132,6 +171,9 @@ class FluidRollSimulator:
         self._scalars_of = None  # the settings `_step_scalars` were computed from
         self.row_params = [self.params] * n
         self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
+        terrain = self.settings.terrain
+        terrain.check_radius(self.params.body_radius)
+        self.terrains = RobotTerrains(n, terrain)
         self.states = rest_state(n)
         self.time = np.zeros(n)
         self.motor_torque = np.zeros(n)
@@ -139,6 +181,7 @@ class FluidRollSimulator:
         self.prev_theta = np.zeros(n)
         self.task_state = np.zeros((n, int(task_state_size)))
         self.passes = np.zeros(n, dtype=np.int64)
+        self.normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
         uses_hardware = self.settings.uses_hardware if hardware is None else bool(hardware)
         self.hardware = HardwareState(n, self.settings, self.params) if uses_hardware else None
 
@@ -147,8 +190,25 @@ class FluidRollSimulator:
         """(N,) rolling radius R of each robot (m)."""
         return self.param_matrix[:, P_BODY_RADIUS]
 
+    @property
+    def terrain_rows(self) -> np.ndarray:
+        """(N, width) the kernel rows of each robot's terrain (read-only: one shared row while all robots share it)."""
+        return self.terrains.matrix
+
+    @property
+    def row_terrains(self) -> list:
+        """The `Terrain` of each robot."""
+        return self.terrains.terrains
+
+    @property
+    def lost_contact(self) -> np.ndarray:
+        """(N,) bool: the robots whose last step was undone because the normal force turned negative."""
+        return self.passes == LOST_CONTACT
+
     def set_row_params(self, row: int, params: FluidRollParams, settings: EnvSettings | None = None) -> None:
-        """Give robot ``row`` its own parameters (from its next step on), and its own hardware ``settings``."""
+        """Give robot ``row`` its own parameters (from its next step on), and its own hardware ``settings``;
+        ``ValueError`` if its terrain does not fit."""
+        self.row_terrains[row].check_radius(params.body_radius)
         self.row_params[row] = params
         self.param_matrix[row] = kernel_parameters(params)
         if self.hardware is not None:
@@ -156,13 +216,19 @@ class FluidRollSimulator:
         elif settings is not None and settings != self.settings:
             raise ValueError("this simulator has no hardware state to give a robot its own hardware settings")
 
+    def set_row_terrain(self, row: int, terrain: Terrain) -> None:
+        """Give robot ``row`` its own terrain (from its next step on); ``ValueError`` if the carrier does not fit it."""
+        terrain.check_radius(self.row_params[row].body_radius)
+        self.terrains.set(row, terrain)
+
     def start_row(self, row: int, state: np.ndarray) -> None:
-        """Start a new episode of robot ``row`` from the physical ``state`` (7,): clock, torque and counter at 0.
+        """Start a new episode of robot ``row`` from the physical ``state`` (8,): clock, torque and counter at 0.
 
         With hardware, the delay line, the motor's lag and the energies start at zero too; the
         sensors start with `start_sensors`.
         """
         self.states[row] = state
+        self.normal_force[row] = np.nan
         self.time[row] = 0.0
         self.motor_torque[row] = 0.0
         self.circulations[row] = 0
@@ -172,14 +238,17 @@ class FluidRollSimulator:
     def start_sensors(self, rows, seeds, biases) -> None:
         """Seed the sensor noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` (rad/s) and
         take their first readings (after `start_row`)."""
-        self.hardware.start_sensors(rows, self.states, self.param_matrix, seeds, biases, self.settings.dt)
+        self.hardware.start_sensors(rows, self.states, self.param_matrix, self.terrain_rows, seeds, biases,
+                                    self.settings.dt)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``.
 
         ``actions``: (N,) float64 in [-1, 1] (validated and clipped by the caller). Returns the
-        (N,) bool mask of robots whose integration failed (non-finite or exploding state, see
-        `integrate.advance_one`): their step is undone, their state and clock stay as they were.
+        (N,) bool mask of robots whose step was refused: their integration failed (non-finite or
+        exploding state, see `integrate.advance_one`) or, on a terrain with the contact check, the
+        carrier would have left the ground (`lost_contact`). Their step is undone: their state
+        and clock stay as they were.
         """
         if self.settings is not self._scalars_of:  # settings are replaced, never changed: compare identities
             s, i = self.settings, self.settings.integrator
@@ -192,16 +261,16 @@ class FluidRollSimulator:
         if self.hardware is None:
             run_rows(
                 _step_rows,
-                (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
-                 self.motor_torque),
+                (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
+                 self.circulations, self.motor_torque, self.normal_force),
                 self._step_scalars,
             )
         else:
             h = self.hardware
             run_rows(
                 step_rows_hardware,
-                (self.states, actions, self.param_matrix, self.passes, self.prev_theta, self.time, self.circulations,
-                 self.motor_torque, h.matrix, h.state, h.rng),
+                (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
+                 self.circulations, self.motor_torque, self.normal_force, h.matrix, h.state, h.rng),
                 self._step_scalars,
             )
         return self.passes < 0
@@ -210,10 +279,12 @@ class FluidRollSimulator:
     def snapshot(self, rows=None) -> Snapshot:
         """A copy of the state of robots ``rows`` (default: all)."""
         index = np.arange(self.num_robots) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
+        hardware = None if self.hardware is None else self.hardware.snapshot(index)
         return Snapshot(
             self.states[index].copy(), self.time[index].copy(), self.motor_torque[index].copy(),
             self.circulations[index].copy(), self.task_state[index].copy(), self.param_matrix[index].copy(),
-            tuple(self.row_params[i] for i in index), None if self.hardware is None else self.hardware.snapshot(index),
+            self.terrains.rows(index), self.normal_force[index].copy(), tuple(self.row_params[i] for i in index),
+            tuple(self.row_terrains[i] for i in index), hardware,
         )
 
     def restore(self, snapshot: Snapshot) -> None:
@@ -229,7 +300,9 @@ class FluidRollSimulator:
             raise ValueError(f"this simulator {have} hardware state (latency, DC motor, sensors) and the snapshot "
                              f"{'has' if snapshot.hardware is not None else 'has no'}")
         for name in Snapshot._ARRAYS:
-            getattr(self, name)[:] = getattr(snapshot, name)
+            if name != "terrain_rows":
+                getattr(self, name)[:] = getattr(snapshot, name)
+        self.terrains.assign(snapshot.row_terrains, snapshot.terrain_rows)
         self.row_params[:] = list(snapshot.row_params) * n if len(snapshot) == 1 else list(snapshot.row_params)
         if self.hardware is not None:
             self.hardware.restore(snapshot.hardware, n)
@@ -247,9 +320,17 @@ class FluidRollSimulator:
         return other
 
     # -- diagnostics -----------------------------------------------------------------------------
+    def ground(self) -> np.ndarray:
+        """(N, 3): each robot's height h(X) (m), slope angle α (rad) and normal force N (N) under its last torque."""
+        out = np.empty((self.num_robots, 3))
+        run_rows(_ground_rows, (self.states, self.motor_torque, self.param_matrix, self.terrain_rows,
+                                self.normal_force, out), ())
+        return out
+
     def info(self, row: int) -> dict:
         """The physical diagnostics of robot ``row`` as Python scalars (see `infos`)."""
-        th, thd, ga, gad, d, v, s = self.states[row].tolist()
+        th, thd, ga, gad, d, v, s, x = self.states[row].tolist()
+        height, slope, normal = self.ground_row(row)
         info = {
             "theta": th,
             "theta_dot": thd,
@@ -259,6 +340,10 @@ class FluidRollSimulator:
             "rod_velocity": v,
             "stroke": s,
             "x": float(self.param_matrix[row, P_BODY_RADIUS]) * th,
+            "horizontal_position": x,
+            "height": height,
+            "slope_angle": slope,
+            "normal_force": normal,
             "time": float(self.time[row]),
             "motor_torque": float(self.motor_torque[row]),
             "circulations": int(self.circulations[row]),
@@ -269,16 +354,28 @@ class FluidRollSimulator:
             info["motor_electrical_energy"], info["motor_mechanical_work"] = energy
         return info
 
+    def ground_row(self, row: int) -> tuple[float, float, float]:
+        """Robot ``row``'s height (m), slope angle (rad) and normal force (N), as in `ground`."""
+        out = np.empty((1, 3))
+        i = slice(row, row + 1)
+        _ground_rows(self.states[i], self.motor_torque[i], self.param_matrix[i], self.terrain_rows[i],
+                     self.normal_force[i], out)
+        return float(out[0, 0]), float(out[0, 1]), float(out[0, 2])
+
     def infos(self) -> dict:
         """The physical diagnostics of all robots, each an (N,) array.
 
         ``theta``, ``theta_dot``, ``gamma``, ``gamma_dot`` (rad, rad/s), ``rod_position`` (m),
-        ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m), ``time`` (s), ``motor_torque`` (N·m),
-        ``circulations`` (passes over the top since the start) and ``upper_hemisphere`` (cos φ < 0);
-        with ``motor="dc"`` also ``motor_electrical_energy`` and ``motor_mechanical_work``, the
-        energy the motor drew and the work it did on the screw in the last step (J).
+        ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m, the distance rolled along the path),
+        ``horizontal_position`` X (m), ``height`` h(X) of the carrier's centre (m),
+        ``slope_angle`` α (rad), ``normal_force`` N (N, docs/model.md §11), ``time`` (s),
+        ``motor_torque`` (N·m), ``circulations`` (passes over the top since the start) and
+        ``upper_hemisphere`` (cos φ < 0); with ``motor="dc"`` also ``motor_electrical_energy`` and
+        ``motor_mechanical_work``, the energy the motor drew and the work it did on the screw in
+        the last step (J).
         """
         s = self.states
+        ground = self.ground()
         infos = {
             "theta": s[:, THETA].copy(),
             "theta_dot": s[:, THETA_DOT].copy(),
@@ -288,6 +385,10 @@ class FluidRollSimulator:
             "rod_velocity": s[:, ROD_VELOCITY].copy(),
             "stroke": s[:, STROKE].copy(),
             "x": self.radius * s[:, THETA],
+            "horizontal_position": s[:, HORIZONTAL_POSITION].copy(),
+            "height": ground[:, 0],
+            "slope_angle": ground[:, 1],
+            "normal_force": ground[:, 2],
             "time": self.time.copy(),
             "motor_torque": self.motor_torque.copy(),
             "circulations": self.circulations.copy(),

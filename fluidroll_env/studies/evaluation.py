@@ -33,8 +33,8 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
       },
       "controllers": [
         {"name": ..., "spec": ...,
-         "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "pd-estimator" | "pd-raw" | "best-plan"
-                 | "sb3" | <the class name of any other controller>,
+         "kind": "zero" | "const" | "const:best" | "paper-exp" | "pd" | "pd-estimator" | "pd-raw" | "pump"
+                 | "best-plan" | "sb3" | <the class name of any other controller>,
          "details": {...},                                     # settings and findings (e.g. torque_mNm)
          "summary": {<metric>: {"mean", "std", "min", "max"}},  # std over episodes (ddof = 0)
          "ratio_to_const_best": float | null,                   # mean return / reference mean return (> 0)
@@ -75,6 +75,7 @@ from ..control import (
     PaperExponential,
     PDController,
     PolicyController,
+    PumpController,
     SB3Agent,
     TrajectoryOptimizer,
     ZeroTorque,
@@ -125,11 +126,12 @@ def parse_env_kwargs(pairs: Sequence[str] | None) -> dict:
 
 
 def _kind(controller: Controller) -> str:
-    if isinstance(controller, PDController) and controller.source != "state":
+    pd_law = isinstance(controller, PDController) and not isinstance(controller, PumpController)
+    if pd_law and controller.source != "state":
         return f"pd-{controller.source}"
     for cls, kind in ((BestConstantTorque, "const:best"), (ConstantTorque, "const"), (ZeroTorque, "zero"),
-                      (PaperExponential, "paper-exp"), (PDController, "pd"), (TrajectoryOptimizer, "best-plan"),
-                      (SB3Agent, "sb3"), (PolicyController, "policy")):
+                      (PaperExponential, "paper-exp"), (PumpController, "pump"), (PDController, "pd"),
+                      (TrajectoryOptimizer, "best-plan"), (SB3Agent, "sb3"), (PolicyController, "policy")):
         if isinstance(controller, cls):
             return kind
     return type(controller).__name__
@@ -278,6 +280,8 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence = ("const:0.27"
             for i, (spec, c) in enumerate(zip(specs, built))
         ]
         references = _references(env, runs, seeds, reference_scan)
+        env.reset(seed=seeds[plot_episode])
+        plotted_terrain = env.unwrapped.core.sim.row_terrains[0]  # drawn per episode on some tasks
     finally:
         env.close()
     results = _results(env_id, env_kwargs, env, seeds, seed, plot_episode, metrics, runs, references)
@@ -286,7 +290,7 @@ def evaluate(env_id: str = "FluidRoll-v0", controllers: Sequence = ("const:0.27"
         if videos or replay:
             recording = Recording(env_id, seeds[plot_episode], [r.controller.name for r in runs],
                                   [r.trajectory for r in runs], env.unwrapped.core.sim.params,
-                                  env.unwrapped.max_torque, env.unwrapped.dt)
+                                  env.unwrapped.max_torque, env.unwrapped.dt, plotted_terrain)
             if videos:
                 write_videos(recording, os.path.join(out, "videos"), progress=progress)
             if replay:

@@ -3,9 +3,10 @@
 A task adds observation entries, defines named reward terms, decides termination, draws
 its per-episode variables (targets), names the figures of merit a benchmark reports for
 it, and carries the outer loop of its classical baseline (the angle at which the `pd`
-controller holds the core). It never touches the physics: every task runs on the same
-simulator and environment classes, and sees the robots only through `Robots`. All
-methods work on the whole batch (arrays with one row per robot).
+controller holds the core). A terrain task also makes the ground (`Task.episode_terrain`)
+and says where on it an episode starts. It never touches the physics: every task runs on
+the same simulator and environment classes, and sees the robots only through `Robots`.
+All methods work on the whole batch (arrays with one row per robot).
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...physics.dynamics import HORIZONTAL_POSITION
+from ...physics.kernel_parameters import P_BODY_RADIUS, P_INERTIA_A, P_INERTIA_C, P_ROBOT_WEIGHT
 from ...physics.observation import OBSERVATION_NAMES, THETA_DOT_SCALE
+from ...physics.terrain import Terrain, path_profiles
 
 __all__ = ["Task", "Robots", "Metric", "COMMON_METRICS", "ENERGY_METRICS", "control_cost", "carrier_speed",
            "BASE_OBSERVATIONS"]
@@ -27,10 +31,12 @@ BASE_OBSERVATIONS = len(OBSERVATION_NAMES)
 class Robots:
     """What a task sees of a batch of robots: read-only arrays in physical units, and its own variables.
 
-    ``x`` and ``prev_x`` are the carrier's position R θ now and before the last step (m),
-    ``displacement`` the difference and ``speed`` R θ̇ (m/s); ``time`` (s); ``dt`` the control
-    step (s); ``ctrl_cost_weight`` the env's torque-cost weight; ``task_state`` the task's own
-    (N, k) variables, which the task may update in place.
+    ``x`` and ``prev_x`` are the carrier's position R θ now and before the last step (m, the
+    distance rolled along the path), ``displacement`` the difference and ``speed`` R θ̇ (m/s,
+    along the path); ``horizontal_position`` is X (m), the centre's horizontal position on the
+    terrain, and `path` the terrain's shape around it; ``time`` (s); ``dt`` the control step
+    (s); ``ctrl_cost_weight`` the env's torque-cost weight; ``task_state`` the task's own (N, k)
+    variables, which the task may update in place.
     """
 
     __slots__ = ("_sim", "num_robots")
@@ -55,6 +61,37 @@ class Robots:
     @property
     def speed(self) -> np.ndarray:
         return self._sim.radius * self._sim.states[:, 1]
+
+    @property
+    def horizontal_position(self) -> np.ndarray:
+        """X (m), the carrier centre's horizontal position (docs/model.md §11)."""
+        return self._sim.states[:, HORIZONTAL_POSITION]
+
+    @property
+    def radius(self) -> np.ndarray:
+        """R (m) of each robot."""
+        return self._sim.radius
+
+    @property
+    def lost_contact(self) -> np.ndarray:
+        """(N,) bool: the last step was refused because the carrier would have left the ground."""
+        return self._sim.lost_contact
+
+    @property
+    def climb_gain(self) -> np.ndarray:
+        """(N,) m per (m/s)²: the height each robot coasts up per (m/s)² of speed along the path.
+
+        ½ (M_b + I_b/R² + m_c) over (M_b + m') g: the kinetic energy of carrier and core (the
+        core at rest in the pipe) over the weight that climbing lifts (docs/model.md §11).
+        """
+        p = self._sim.param_matrix
+        mass = (p[:, P_INERTIA_C] - p[:, P_INERTIA_A]) / p[:, P_BODY_RADIUS] ** 2
+        return 0.5 * mass / p[:, P_ROBOT_WEIGHT]
+
+    def path(self, offsets) -> np.ndarray:
+        """(N, k, 3): (h, h', h'') of each robot's terrain at X + ``offsets`` (k,) (m), see `Terrain.shape`."""
+        offsets = np.asarray(offsets, dtype=np.float64).reshape(1, -1)
+        return path_profiles(self._sim.terrain_rows, self.horizontal_position[:, None] + offsets)
 
     @property
     def time(self) -> np.ndarray:
@@ -140,11 +177,14 @@ class Task:
         variables: names of the per-episode task variables (columns of ``robots.task_state``).
         terms: names of the reward terms `step` returns.
         metrics: the task's figures of merit, reported by the benchmark after `COMMON_METRICS`.
+        showcase: the controller spec that shows the task off in pictures (its best classical law).
         baseline_gains: the gains of the outer loop of the classical baseline (`lean_target`),
             with their defaults; the `pd` controller's options of the same names override them.
         inner_gains: the inner loop's K_p (``kp_mNm``, mN·m/rad) and K_d (``kd_mNm``, mN·m·s/rad)
             of `pd` for this task, by the state it reads (``"state"``, ``"estimator"``, ``"raw"``),
             where they differ from pd's defaults (4 and 0.1); pd's kp and kd options override them.
+        makes_terrain: the task makes its own terrain (`episode_terrain`) and refuses the env's
+            ``terrain`` setting.
     """
 
     name = "task"
@@ -155,8 +195,21 @@ class Task:
     variables: tuple[str, ...] = ()
     terms: tuple[str, ...] = ()
     metrics: tuple[Metric, ...] = ()
+    showcase = "pd"
     baseline_gains: Mapping[str, float] = {"target": -1.6}
     inner_gains: Mapping[str, Mapping[str, float]] = {}
+    makes_terrain = False
+
+    def episode_terrain(self, rng: np.random.Generator) -> Terrain:
+        """The terrain of a new episode, drawn from ``rng`` if it varies (only tasks with ``makes_terrain``).
+
+        Other tasks run on the env's ``terrain`` setting (flat by default) and never call this.
+        """
+        raise NotImplementedError
+
+    def start_position(self, terrain: Terrain) -> float:
+        """X (m) at which an episode on ``terrain`` starts; 0 unless the task says otherwise."""
+        return 0.0
 
     def sample(self, rng: np.random.Generator, robots: Robots, row: int) -> np.ndarray:
         """Draw the task variables of a new episode for robot ``row`` from ``rng``."""
