@@ -38,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
-from fluidroll_env import FluidRollParams
+from fluidroll_env import EnvSettings, FluidRollParams
 from fluidroll_env.envs.sb3 import FluidRollVecEnv
 from fluidroll_env.envs.tasks import PitTask
 
@@ -125,10 +125,11 @@ def terrain_rates(steps: int, repeats: int) -> dict[str, float]:
 def accuracy_rows() -> list[tuple[str, str, float, float]]:
     """Largest |θ − θ_ref| and |γ − γ_ref| at 4 s per model variant, over three inputs."""
     rng = np.random.default_rng(1)
+    max_torque = EnvSettings().max_torque
     inputs = {
         "const 0.25": np.full(200, 0.25e-3),
         "const 0.35": np.full(200, 0.35e-3),
-        "random": rng.uniform(-1, 1, 200) * 0.4e-3,
+        "random": rng.uniform(-1, 1, 200) * max_torque,
     }
     rows = []
     for speed in ("core", "pump"):
@@ -140,7 +141,7 @@ def accuracy_rows() -> list[tuple[str, str, float, float]]:
                 ref, _, _ = reference.simulate(torques, pipe_reynolds_speed=speed, head_loss=head)
                 env.reset(seed=0)
                 for t in torques:
-                    _, _, _, _, info = env.step(np.array([t / 0.4e-3], dtype=np.float32))
+                    _, _, _, _, info = env.step(np.array([t / max_torque], dtype=np.float32))
                 err_theta = max(err_theta, abs(info["theta"] - ref[-1, 0]))
                 err_gamma = max(err_gamma, abs(info["gamma"] - ref[-1, 2]))
             rows.append((speed, head, err_theta, err_gamma))
