@@ -348,8 +348,9 @@ def _check_study(study, setup: _Setup, log) -> None:
     mine = {"algo": setup.config.algo, "env": setup.config.env, "n_timesteps": setup.n_timesteps,
             "n_envs": setup.n_envs, "fixed": _json_safe(setup.fixed), "eval_episodes": setup.config.eval_episodes}
     if not attrs.get("algo"):
-        for key, value in mine.items():
-            study.set_user_attr(key, value)
+        # "algo" goes last: another worker that sees it sees every other setting too
+        for key in [k for k in mine if k != "algo"] + ["algo"]:
+            study.set_user_attr(key, mine[key])
         return
     for key in ("algo", "env"):
         if attrs.get(key) != mine[key]:
