@@ -63,21 +63,32 @@ def test_shipped_agent_replays_its_record(name):
 
 
 @pytest.mark.parametrize("name", AGENTS)
-def test_shipped_agent_loads_and_acts_on_raw_observations(name):
-    """PPO.load / SAC.load restores the agent; its actions on gym.make observations are valid."""
+def test_shipped_agent_loads_and_acts_on_the_envs_observations(name):
+    """PPO.load / SAC.load / RecurrentPPO.load restores the agent; on gym.make's observations (stacked as it
+    was trained, if it was) its actions are valid; a recurrent agent carries its LSTM state."""
+    from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO, SAC
 
     with open(os.path.join(PRETRAINED, name + ".json")) as f:
         record = json.load(f)
-    cls = {"ppo": PPO, "sac": SAC}[record["algo"]]
+    cls = {"ppo": PPO, "sac": SAC, "ppo_lstm": RecurrentPPO}[record["algo"]]
     model = cls.load(os.path.join(PRETRAINED, name + ".zip"), device="cpu")
     env = gym.make(record["env_id"], **record["env_kwargs"])
-    assert model.observation_space == env.observation_space
+    n_stack, rest = divmod(model.observation_space.shape[0], env.observation_space.shape[0])
+    assert rest == 0 and n_stack >= 1
     obs, _ = env.reset(seed=0)
+    history = [obs] * n_stack  # VecFrameStack starts from zeros; any valid stack tests the shapes here
+    state, start = None, np.array([True])
     for _ in range(20):
-        action, _ = model.predict(obs, deterministic=True)
+        stacked = np.concatenate(history[-n_stack:])
+        assert model.observation_space.shape == stacked.shape
+        action, state = model.predict(stacked, state=state, episode_start=start, deterministic=True)
+        start = np.array([False])
         assert env.action_space.contains(action)
         obs, *_ = env.step(action)
+        history.append(obs)
+    if record["algo"] == "ppo_lstm":
+        assert state is not None
 
 
 @pytest.mark.parametrize("name", ["ppo-FluidRoll-v0", "sac-FluidRoll-v0"])
