@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .params import FluidRollParams
+from .params import FluidRollParams, randomize_range
 from .settings import (
     MAX_ACTION_DELAY_STEPS,
     MAX_SENSOR_DELAY_STEPS,
@@ -89,21 +89,8 @@ def hardware_ranges(spec: dict, settings: EnvSettings) -> tuple[tuple[str, float
         if name not in RANDOMIZABLE_SETTINGS:
             raise ValueError(f"randomize: {name!r} is not a setting that can be drawn; those are "
                              f"{', '.join(RANDOMIZABLE_SETTINGS)}")
-        value = spec[name]
         nominal = settings.motor_stall_torque if name == "stall_torque" else getattr(settings, name)
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not (math.isfinite(value) and 0 <= value < 1):
-                raise ValueError(f"randomize[{name!r}]: a relative range must be in [0, 1), got {value!r}")
-            low, high = nominal * (1 - value), nominal * (1 + value)
-        else:
-            try:
-                low, high = (float(v) for v in value)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"randomize[{name!r}] must be (low, high) or a relative half-width, got {value!r}"
-                ) from None
-            if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-                raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got {value!r}")
+        low, high = randomize_range(name, spec[name], nominal)
         for bound in (low, high):
             try:
                 settings.replace(**{name: bound})

@@ -22,8 +22,8 @@ import numpy as np
 from ..util.atomic import write_json, write_text
 
 __all__ = [
-    "FluidRollParams", "randomization_ranges", "drawn_params", "STANDARD_RANDOMIZATION", "MODEL_SWITCHES",
-    "PARAMS_FILE_SCHEMA", "PARAMS_FILE_SUFFIXES", "field_limits", "FIELD_UNITS",
+    "FluidRollParams", "randomization_ranges", "randomize_range", "drawn_params", "STANDARD_RANDOMIZATION",
+    "MODEL_SWITCHES", "PARAMS_FILE_SCHEMA", "PARAMS_FILE_SUFFIXES", "field_limits", "FIELD_UNITS",
 ]
 
 PARAMS_FILE_SCHEMA = "fluidroll-params/1"
@@ -346,22 +346,7 @@ def randomization_ranges(spec, params: FluidRollParams, others: tuple[str, ...] 
         if name not in numeric:
             raise ValueError(f"randomize: unknown parameter {name!r}; valid parameters: "
                              f"{', '.join([*numeric, *others])}")
-        value = spec[name]
-        nominal = getattr(params, name)
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not (math.isfinite(value) and 0 <= value < 1):
-                raise ValueError(f"randomize[{name!r}]: a relative range must be in [0, 1), got {value!r}")
-            low, high = nominal * (1 - value), nominal * (1 + value)
-            low, high = min(low, high), max(low, high)
-        else:
-            try:
-                low, high = (float(v) for v in value)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"randomize[{name!r}] must be (low, high) or a relative half-width, got {value!r}"
-                ) from None
-            if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-                raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got {value!r}")
+        low, high = randomize_range(name, spec[name], getattr(params, name))
         if name == "screw_efficiency":
             high = min(high, 1.0)
         for bound in (low, high):
@@ -374,6 +359,23 @@ def randomization_ranges(spec, params: FluidRollParams, others: tuple[str, ...] 
         ranges.append((name, low, high))
     _check_corners(ranges, params)
     return tuple(ranges)
+
+
+def randomize_range(name: str, value, nominal: float) -> tuple[float, float]:
+    """The ``(low, high)`` range of one ``randomize`` entry: a ``(low, high)`` pair, or a relative half-width
+    f in [0, 1) around ``nominal`` (low ≤ high either way). Raises ``ValueError`` naming ``name``."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not (math.isfinite(value) and 0 <= value < 1):
+            raise ValueError(f"randomize[{name!r}]: a relative range must be in [0, 1), got {value!r}")
+        low, high = nominal * (1 - value), nominal * (1 + value)
+        return min(low, high), max(low, high)
+    try:
+        low, high = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"randomize[{name!r}] must be (low, high) or a relative half-width, got {value!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got {value!r}")
+    return low, high
 
 
 _COUPLED = ("body_radius", "pipe_radius", "rod_diameter", "piston_diameter", "core_mass", "fluid_density")
