@@ -1,6 +1,8 @@
 """Speed and accuracy of FluidRoll on this machine: prints a Markdown table.
 
     python benchmarks/speed.py [--steps 20000] [--repeats 3]
+    python benchmarks/speed.py --compare REV [--repeats 5]     # this tree against a git revision
+
 
 Rates are env-steps per second, the best of ``--repeats`` runs, all measured in
 this one process so that their ratios are comparable:
@@ -203,7 +205,18 @@ def main(argv=None) -> None:
     parser.add_argument("--no-accuracy", action="store_true", help="skip the comparison with the scipy reference")
     parser.add_argument("--options-only", action="store_true", help="only the prototype options' comparison")
     parser.add_argument("--terrain-only", action="store_true", help="measure only the terrain rows")
+    parser.add_argument("--compare", metavar="REV", help="measure this tree and git revision REV side by side, "
+                        "interleaved, and print their ratios (benchmarks/speed_compare.py)")
+    parser.add_argument("--scale", type=float, default=1.0, help="with --compare: scale every case's step count")
     args = parser.parse_args(argv)
+    if args.compare:
+        from speed_compare import compare, print_comparison
+
+        print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+              f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}")
+        print()
+        print_comparison(args.compare, compare(args.compare, args.repeats, scale=args.scale))
+        return
     terrain_steps = max(20, args.steps // TERRAIN_N * 4)
     if args.terrain_only:
         print_terrain(terrain_rates(terrain_steps, args.repeats))

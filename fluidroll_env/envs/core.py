@@ -152,11 +152,13 @@ class FluidRollCore:
             bias = rng.standard_normal() * self.sim.hardware.row_settings[row].gyro_bias
             self.sim.start_sensors([row], [seed], [bias])
 
-    def step(self, actions: np.ndarray):
+    def step(self, actions: np.ndarray, diagnostics: np.ndarray | None = None):
         """Advance every robot by one control step.
 
         Args:
             actions: (N,) float64 actions in [-1, 1] (already validated and clipped).
+            diagnostics: an (N, len(`DIAGNOSTICS`)) array that receives the robots' diagnostics
+                after the step, in the same compiled call (`FluidRollSimulator.step`), for `infos`.
 
         Returns:
             ``(rewards, terminated, reward_terms, failed)``: (N,) float64 rewards, (N,) bool
@@ -165,7 +167,7 @@ class FluidRollCore:
             exploding state) or the carrier would have left the ground (``sim.lost_contact``
             tells which). A refused robot's step is undone: its state and clock stay as they were.
         """
-        failed = self.sim.step(actions)
+        failed = self.sim.step(actions, diagnostics)
         terms, terminated = self.task.step(self.robots, actions)
         values = list(terms.values())
         rewards = sum(values[1:], values[0])
@@ -199,9 +201,10 @@ class FluidRollCore:
         extras = np.clip(self.task.observation_extras(self.robots), self.task.extra_low, self.task.extra_high)
         return np.concatenate([base, extras.astype(np.float32)], axis=1)
 
-    def info(self, row: int) -> dict:
-        """The physical diagnostics of one robot and the task's quantities, as Python scalars."""
-        info = self.sim.info(row)
+    def info(self, row: int, block: np.ndarray | None = None) -> dict:
+        """The physical diagnostics of one robot and the task's quantities, as Python scalars (``block``: the
+        diagnostics of the last step, as `step` wrote them; None: computed now)."""
+        info = self.sim.info(row, block)
         for key, value in self.task.info(self.robots).items():
             info[key] = value[row].item()
         if self.randomize:
@@ -215,9 +218,10 @@ class FluidRollCore:
         source = self.sim.hardware.row_settings[row] if name in RANDOMIZABLE_SETTINGS else self.sim.row_params[row]
         return getattr(source, name)
 
-    def infos(self) -> dict:
-        """The diagnostics of all robots and the task's quantities, as a dict of (N,) arrays."""
-        infos = self.sim.infos()
+    def infos(self, block: np.ndarray | None = None) -> dict:
+        """The diagnostics of all robots and the task's quantities, as a dict of (N,) arrays (views of
+        ``block``, the diagnostics `step` wrote, when given; see `FluidRollSimulator.infos`)."""
+        infos = self.sim.infos(block)
         infos.update(self.task.info(self.robots))
         if self.randomize:
             infos["randomized"] = {name: self.drawn[:, k].copy() for k, name in enumerate(self._drawn_names)}

@@ -76,6 +76,7 @@ class FluidRollVecEnv(VecEnv):
         )
         self.spec = spec
         self.step_infos = step_infos
+        self.venv.infos_every_step = step_infos  # else only the steps that end an episode build infos
         self._actions = None
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         if seed is not None:

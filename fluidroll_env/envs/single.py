@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..physics.diagnostics import DIAGNOSTICS
 from ..physics.settings import EnvSettings
 from .core import FluidRollCore, parse_reset_options, validate_actions
 from .tasks import Task
@@ -187,6 +188,7 @@ class FluidRollEnv(gym.Env):
         self.observation_space = spaces.Box(self.core.observation_low, self.core.observation_high, dtype=np.float32)
         self._renderer = None
         self._action = np.zeros(1)
+        self._block = np.empty((1, len(DIAGNOSTICS)))  # the step's diagnostics, read into info at once
         self._last_terms = dict.fromkeys(self.core.task.terms, 0.0)
 
     # Attributes users reach for, forwarded to the simulator.
@@ -225,8 +227,8 @@ class FluidRollEnv(gym.Env):
         """The `Terrain` of the current episode (the env's ``terrain`` setting, or the task's)."""
         return self.core.sim.row_terrains[0]
 
-    def _info(self, numerical_error: bool = False, lost_contact: bool = False) -> dict:
-        info = self.core.info(0)
+    def _info(self, numerical_error: bool = False, lost_contact: bool = False, block=None) -> dict:
+        info = self.core.info(0, block)
         info["reward_terms"] = self._last_terms
         info["numerical_error"] = numerical_error
         info["lost_contact"] = lost_contact
@@ -251,7 +253,7 @@ class FluidRollEnv(gym.Env):
             self._action[0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)
         else:
             self._action[:] = validate_actions(action)
-        rewards, terminated, terms, failed = self.core.step(self._action)
+        rewards, terminated, terms, failed = self.core.step(self._action, self._block)
         self._last_terms = {k: float(v[0]) for k, v in terms.items()}
         lost_contact = bool(self.core.sim.lost_contact[0])
         numerical_error = bool(failed[0]) and not lost_contact
@@ -262,7 +264,7 @@ class FluidRollEnv(gym.Env):
             float(rewards[0]),
             bool(terminated[0]),
             bool(failed[0]),
-            self._info(numerical_error, lost_contact),
+            self._info(numerical_error, lost_contact, self._block),
         )
 
     def render(self):

@@ -9,6 +9,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..physics.diagnostics import DIAGNOSTICS
 from ..physics.settings import EnvSettings
 from .core import FluidRollCore, parse_reset_options, validate_actions
 from .registry import episode_steps
@@ -107,6 +108,9 @@ class FluidRollVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._term_names = self.core.task.terms
         self._renderers = None
+        self.infos_every_step = True
+        """False (same-step autoreset only): a step's infos are empty unless an episode ends (then complete,
+        with ``final_info``), and the step kernel skips the diagnostics: the SB3 adapter's default."""
 
     # -- seeding and reset -------------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
@@ -153,15 +157,20 @@ class FluidRollVectorEnv(VectorEnv):
     # -- step --------------------------------------------------------------------------
     def step(self, actions):
         a = validate_actions(actions, self.num_envs)
-        rewards, terminated, terms, failed = self.core.step(a)
+        # info's arrays are views of the block the step kernel writes: a fresh one every step
+        lean = not self.infos_every_step and self.autoreset_mode == AutoresetMode.SAME_STEP
+        block = None if lean else np.empty((self.num_envs, len(DIAGNOSTICS)))
+        rewards, terminated, terms, failed = self.core.step(a, block)
         self._steps += 1
         truncated = (self._steps >= self.max_episode_steps) | failed
         terminated = np.asarray(terminated, dtype=bool)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             resetting = self._autoreset
             if resetting.any():
-                for i in np.flatnonzero(resetting):
+                rows = np.flatnonzero(resetting)
+                for i in rows:
                     self.core.reset_row(int(i), self._rng(int(i)))
+                self.core.sim.diagnostics(rows, block)
                 self._steps[resetting] = 0
                 rewards = np.where(resetting, 0.0, rewards)
                 terminated = terminated & ~resetting
@@ -169,24 +178,28 @@ class FluidRollVectorEnv(VectorEnv):
                 failed = failed & ~resetting
                 terms = {k: np.where(resetting, 0.0, v) for k, v in terms.items()}
             observations = self.core.observations()
-            infos = self._vector_info(self.core.infos(), terms, failed)
+            infos = self._vector_info(self.core.infos(block), terms, failed)
             self._autoreset = terminated | truncated
         else:  # same-step autoreset
             done = terminated | truncated
             observations = self.core.observations()
             if not done.any():
-                infos = self._vector_info(self.core.infos(), terms, failed)
+                infos = self._vector_info(self.core.infos(block), terms, failed) if block is not None else {}
             else:
+                block = self.core.sim.diagnostics() if block is None else block
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = observations[i]
-                final_info = self._vector_info(self.core.infos(), terms, failed, done)
-                for i in np.flatnonzero(done):
+                final_info = self._vector_info(self.core.infos(block), terms, failed, done)
+                block = block.copy()  # the final info keeps its views of the old one
+                rows = np.flatnonzero(done)
+                for i in rows:
                     self.core.reset_row(int(i), self._rng(int(i)))
+                self.core.sim.diagnostics(rows, block)
                 self._steps[done] = 0
                 observations = self.core.observations()
                 zero = {k: np.where(done, 0.0, v) for k, v in terms.items()}
-                infos = self._vector_info(self.core.infos(), zero, failed & ~done)
+                infos = self._vector_info(self.core.infos(block), zero, failed & ~done)
                 infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
                 infos["final_info"], infos["_final_info"] = final_info, done.copy()
         return observations, np.asarray(rewards, dtype=np.float64), terminated, truncated, infos

@@ -148,18 +148,45 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
 
 
 @njit(**KERNEL_OPTIONS)
+def level_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
+    """(θ̈, γ̈, cos φ, sin φ) on level ground: the rolling-body equations (5)–(6), docs/model.md §2.
+
+    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G, with
+    M11 = M22 = m_c r² − m_c R r c, M12 = m_c r², M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r²,
+    N21 = m_c R r φ̇² sin φ, G = m' g r sin φ; the determinant is always negative. The flat
+    plane's kernels call this small form directly, so that the compiler inlines it.
+    """
+    phi = theta + gamma
+    c = math.cos(phi)
+    sn = math.sin(phi)
+    phi_dot = theta_dot + gamma_dot
+    a = p[P_INERTIA_A]
+    b = p[P_INERTIA_B]
+    grav = p[P_GRAVITY_TORQUE] * sn  # apparent mass, Eq. (22)
+    b1 = tau_gamma - grav  # row of γ
+    b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
+    m11 = a - b * c  # = M22
+    m21 = p[P_INERTIA_C] - 2.0 * b * c
+    inv_det = 1.0 / (m11 * m11 - a * m21)
+    theta_ddot = (b1 * m11 - a * b2) * inv_det
+    gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
+    return theta_ddot, gamma_ddot, c, sn
+
+
+@njit(**KERNEL_OPTIONS)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos_a, alpha_rate, p):
     """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11,
     and c = cos(φ + α), sn = sin(φ + α), which `normal_force` needs too.
 
-    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G − K;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G − K − W, with
-    M11 = M22 = m_c r² − m_c R r c, M12 = m_c r², M21 = M_b R² + I_b + m_c R² − 2 m_c R r c + m_c r²,
-    N21 = m_c R r φ̇² sn, G = m' g r sin φ (true vertical), K = m_c R r sn α' θ̇² (curvature) and
-    W = (M_b + m') g R sin α (the weight along the path). The determinant is always negative.
-    ``sin_a``, ``cos_a``, ``alpha_rate`` are sin α, cos α and α' = dα/dθ (rad/rad) at the robot's
-    X (`terrain.slope_terms`). Where the path is level (α = α' = 0, the flat plane) this is §2's
-    system, operation for operation.
+    Row γ:  M11 θ̈ + M12 γ̈ = τ_γ − G − K;  row θ:  M21 θ̈ + M22 γ̈ = −N21 − G − K − W, with the
+    terms of `level_accelerations` evaluated at φ + α, K = m_c R r sn α' θ̇² (curvature) and
+    W = (M_b + m') g R sin α (the weight along the path); G = m' g r sin φ stays on the true
+    vertical. ``sin_a``, ``cos_a``, ``alpha_rate`` are sin α, cos α and α' = dα/dθ (rad/rad) at
+    the robot's X (`terrain.slope_terms`). Where the path is level (α = α' = 0, the flat plane)
+    this is `level_accelerations`, operation for operation.
     """
+    if sin_a == 0.0 and alpha_rate == 0.0:  # level ground: §2
+        return level_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p)
     phi = theta + gamma
     cos_phi = math.cos(phi)
     sin_phi = math.sin(phi)
@@ -167,18 +194,12 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos
     a = p[P_INERTIA_A]
     b = p[P_INERTIA_B]
     grav = p[P_GRAVITY_TORQUE] * sin_phi  # apparent mass, Eq. (22); true vertical
-    if sin_a == 0.0 and alpha_rate == 0.0:  # level ground: §2
-        c = cos_phi
-        sn = sin_phi
-        b1 = tau_gamma - grav  # row of γ
-        b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
-    else:
-        c = cos_phi * cos_a - sin_phi * sin_a  # cos(φ + α)
-        sn = sin_phi * cos_a + cos_phi * sin_a  # sin(φ + α)
-        curvature = b * sn * alpha_rate * theta_dot * theta_dot  # K
-        weight = p[P_PATH_WEIGHT] * sin_a  # W
-        b1 = tau_gamma - grav - curvature
-        b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight
+    c = cos_phi * cos_a - sin_phi * sin_a  # cos(φ + α)
+    sn = sin_phi * cos_a + cos_phi * sin_a  # sin(φ + α)
+    curvature = b * sn * alpha_rate * theta_dot * theta_dot  # K
+    weight = p[P_PATH_WEIGHT] * sin_a  # W
+    b1 = tau_gamma - grav - curvature
+    b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight
     m11 = a - b * c  # = M22
     m21 = p[P_INERTIA_C] - 2.0 * b * c
     inv_det = 1.0 / (m11 * m11 - a * m21)
@@ -209,6 +230,13 @@ def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_
     """
     tau = torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p)
     return body_accelerations(theta, theta_dot, gamma, gamma_dot, tau, sin_a, cos_a, alpha_rate, p)
+
+
+@njit(**KERNEL_OPTIONS)
+def level_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, p):
+    """`body_derivatives_at` on level ground (α = α' = 0): (θ̈, γ̈, cos φ, sin φ)."""
+    tau = torque_from_pressure(gamma_dot, pressure, pump_flow_speed, torque, p)
+    return level_accelerations(theta, theta_dot, gamma, gamma_dot, tau, p)
 
 
 @njit(**KERNEL_OPTIONS)

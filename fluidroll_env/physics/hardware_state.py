@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .diagnostics import write_diagnostics
 from .dynamics import KERNEL_OPTIONS, STATE_SIZE, THETA, THETA_DOT
 from .hardware import (
     COMMAND_SLOTS,
@@ -74,7 +75,8 @@ def _advance_command(state, lag, command, duration, max_torque, p, hw, terrain, 
 
 @njit(**KERNEL_OPTIONS)
 def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque,
-                       normal, hw, hw_state, rng, max_torque, dt, flags, method, h_max, rtol, atol):
+                       normal, hw, hw_state, rng, diagnostics, max_torque, dt, flags, report, method, h_max, rtol,
+                       atol):
     """One control step of every robot through its delay line, motor and sensors (the simulator's inner loop).
 
     ``flags`` combines `DC_MOTOR` and `SENSORS`; ``terrains`` are the robots' terrain rows.
@@ -82,7 +84,8 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
     normal force at its end under the command then acting (N, docs/model.md §11). A robot
     whose step is refused, because its integration failed or, on a terrain that checks contact,
     the carrier would have left the ground, is left exactly as it was (state, delay line, lag,
-    clock, readings), with ``passes`` `integrate.FAILED` or `integrate.LOST_CONTACT`.
+    clock, readings), with ``passes`` `integrate.FAILED` or `integrate.LOST_CONTACT`. With
+    ``report``, each robot's `diagnostics.DIAGNOSTICS` row goes into ``diagnostics`` after its step.
     """
     dc = (flags & DC_MOTOR) != 0
     sensors = (flags & SENSORS) != 0
@@ -121,6 +124,8 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
             row[last] = oldest
             passes[i] = total
             motor_torque[i] = actions[i] * max_torque
+            if report:
+                write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
             continue
         passes[i] = total
         row[S_LAG] = new_lag
@@ -132,6 +137,8 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
         if sensors:
             take_reading(i, states, row[S_PREV_THETA_DOT], hw, params, terrains, hw_state, rng, dt)
         row[S_PREV_THETA_DOT] = state[THETA_DOT]
+        if report:
+            write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
 
 
 @njit(**KERNEL_OPTIONS)

@@ -46,7 +46,9 @@ from .dynamics import (
     as_batch,
     body_derivatives_at,
     contact_force_under,
+    level_derivatives_at,
     normal_force,
+    pressure_at_core,
     terrain_rows,
 )
 from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
@@ -140,61 +142,118 @@ def rk4_body_substep(th, thd, ga, gad, x, h, pa, fa, pm, fm, pb, fb, drive, p, t
 
 
 @njit(**KERNEL_OPTIONS)
+def rk4_level_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p):
+    """`rk4_body_substep` on level ground (α = α' = 0), operation for operation: the new (θ, θ̇, γ, γ̇).
+
+    Small enough for the compiler to inline into the segment's loop: the flat plane's hot path.
+    """
+    a1, b1, _, _ = level_derivatives_at(th, thd, ga, gad, pa, fa, drive, p)
+    th2 = th + 0.5 * h * thd
+    thd2 = thd + 0.5 * h * a1
+    ga2 = ga + 0.5 * h * gad
+    gad2 = gad + 0.5 * h * b1
+    a2, b2, _, _ = level_derivatives_at(th2, thd2, ga2, gad2, pm, fm, drive, p)
+    th3 = th + 0.5 * h * thd2
+    thd3 = thd + 0.5 * h * a2
+    ga3 = ga + 0.5 * h * gad2
+    gad3 = gad + 0.5 * h * b2
+    a3, b3, _, _ = level_derivatives_at(th3, thd3, ga3, gad3, pm, fm, drive, p)
+    th4 = th + h * thd3
+    thd4 = thd + h * a3
+    ga4 = ga + h * gad3
+    gad4 = gad + h * b3
+    a4, b4, _, _ = level_derivatives_at(th4, thd4, ga4, gad4, pb, fb, drive, p)
+    th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
+    ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
+    thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    return th, thd, ga, gad
+
+
+@njit(**KERNEL_OPTIONS)
+def _rk4_level_ideal(th, thd, ga, gad, v0, dv, torque, drive, stroke, n, h, p):
+    """`rk4_segment`'s hot path: the ideal source on the level plane, ``n`` substeps of ``h`` s.
+
+    Returns the new (θ, θ̇, γ, γ̇) and the top passes.
+    """
+    sector = _sector(th + ga)
+    passes = 0
+    pa, fa = pressure_at_core(torque, v0, stroke, p)
+    for k in range(n):
+        t0 = k * h
+        pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
+        pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
+        th, thd, ga, gad = rk4_level_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
+        pa, fa = pb, fb
+        new_sector = _sector(th + ga)
+        passes += abs(new_sector - sector)
+        sector = new_sector
+    return th, thd, ga, gad, passes
+
+
+@njit(**KERNEL_OPTIONS)
 def rk4_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, h_max, p, terrain, check):
     """Integrate the body state (θ, θ̇, γ, γ̇) and X over ``duration`` (s) with RK4, the rod moving as ``rod``.
 
     The rod's motion is known in closed form (`fluidroll_env.physics.rod`), so the pressure at
     the core is a function of time alone: it is evaluated once per stage time (start, middle,
-    end of each substep) and shared. The slope terms come from the terrain row at each stage's
-    X (docs/model.md §11). Returns the new (θ, θ̇, γ, γ̇, X), the number of top passes, the
-    motor's electrical energy over the segment (J, Simpson's rule on the stage times; 0 for the
-    ideal source) and, if ``check``, the lowest normal force at the substeps' starts (N; +inf
-    otherwise). It works on scalars only: no memory is allocated, so threads stepping robots
-    never contend.
+    end of each substep) and shared; the DC motor's rod speed on that grid of stage times comes
+    from its exact recurrence (`rod.dc_rod_grid`). The slope terms come from the terrain row at
+    each stage's X (docs/model.md §11); on the level plane without the contact check the
+    substep is `rk4_level_substep`. Returns the new (θ, θ̇, γ, γ̇, X), the number of top passes,
+    the motor's electrical energy over the segment (J, Simpson's rule on the stage times; 0 for
+    the ideal source) and, if ``check``, the lowest normal force at the substeps' starts (N;
+    +inf otherwise). It works on scalars only: no memory is allocated, so threads stepping
+    robots never contend.
     """
     n = max(1, int(math.ceil(duration / h_max - 1e-9)))
     h = duration / n
+    level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
+    ideal = rod[0] == ROD_IDEAL
+    if level and ideal and not check:
+        th_new, thd, ga, gad, passes = _rk4_level_ideal(th, thd, ga, gad, rod[1], rod[2], rod[3], drive, stroke, n, h,
+                                                        p)
+        return th_new, thd, ga, gad, x + p[P_BODY_RADIUS] * (th_new - th), passes, 0.0, math.inf
     sector = _sector(th + ga)
     passes = 0
     energy = 0.0
     lowest = math.inf
-    level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
+    fast = level and not check
     knot = -1  # the terrain knot last found: where the search for the next stage's starts
     th_start, x_start = th, x
-    if rod[0] == ROD_IDEAL:
-        pa, fa, _ = rod_pressure(rod, 0.0, stroke, p)
-        for k in range(n):
-            t0 = k * h
-            pm, fm, _ = rod_pressure(rod, t0 + 0.5 * h, stroke, p)
-            pb, fb, _ = rod_pressure(rod, t0 + h, stroke, p)
-            th, thd, ga, gad, x, knot, normal = rk4_body_substep(th, thd, ga, gad, x, h, pa, fa, pm, fm, pb, fb,
-                                                                 drive, p, terrain, level, check, knot)
-            lowest = min(lowest, normal)
-            pa, fa = pb, fb
-            new_sector = _sector(th + ga)
-            passes += abs(new_sector - sector)
-            sector = new_sector
+    if ideal:  # V_L(t) = V_0 + a t, the screw at |T_m| (`rod.ideal_rod`)
+        pa, fa = pressure_at_core(rod[3], rod[1], stroke, p)
+        ea = 0.0
+        q = g = c = r = w = 0.0
     else:
-        # The DC motor: its rod's speed on the grid of stage times (every half substep) by its exact recurrence.
         q, g, c, r = dc_rod_grid(rod, 0.5 * h)
         w = rod[1]
-        lag = 1.0
-        pa, fa, ea = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
-        for _ in range(n):
+        pa, fa, ea = dc_pressure(rod, w, rod[4] + rod[5], stroke, p)
+    lag = 1.0
+    for k in range(n):
+        if ideal:
+            t0 = k * h
+            pm, fm = pressure_at_core(rod[3], rod[1] + rod[2] * (t0 + 0.5 * h), stroke, p)
+            pb, fb = pressure_at_core(rod[3], rod[1] + rod[2] * (t0 + h), stroke, p)
+            em = eb = 0.0
+        else:
             w = q * w + g + c * lag
             lag *= r
             pm, fm, em = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
             w = q * w + g + c * lag
             lag *= r
             pb, fb, eb = dc_pressure(rod, w, rod[4] + rod[5] * lag, stroke, p)
+            energy += h / 6.0 * (ea + 4.0 * em + eb)
+        if fast:
+            th, thd, ga, gad = rk4_level_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
+        else:
             th, thd, ga, gad, x, knot, normal = rk4_body_substep(th, thd, ga, gad, x, h, pa, fa, pm, fm, pb, fb,
                                                                  drive, p, terrain, level, check, knot)
             lowest = min(lowest, normal)
-            energy += h / 6.0 * (ea + 4.0 * em + eb)
-            pa, fa, ea = pb, fb, eb
-            new_sector = _sector(th + ga)
-            passes += abs(new_sector - sector)
-            sector = new_sector
+        pa, fa, ea = pb, fb, eb
+        new_sector = _sector(th + ga)
+        passes += abs(new_sector - sector)
+        sector = new_sector
     if level:  # X' = R θ̇: RK4 moves X by exactly R times what it moves θ
         x = x_start + p[P_BODY_RADIUS] * (th - th_start)
     return th, thd, ga, gad, x, passes, energy, lowest
@@ -401,6 +460,7 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal
     accel = p[P_ROD_GAIN] * abs(torque)
     stroke_length = p[P_STROKE_LENGTH]
     check = terrain[T_CHECK_CONTACT] > 0.5
+    fast = method == RK4 and terrain[T_KNOTS] == 0.0 and not check  # `rk4_segment`'s level, ideal path
     th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
     x = state[HORIZONTAL_POSITION]
     d = state[ROD_POSITION]
@@ -415,7 +475,14 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal
         t_rev = stroke_reversal_time(d, v, s, accel, stroke_length)
         reverses = t_rev <= remaining
         seg = t_rev if reverses else remaining
-        if seg > 0.0:
+        if seg > 0.0 and fast:  # the hot path, without the general segment's dispatch
+            n = max(1, int(math.ceil(seg / h_max - 1e-9)))
+            th_new, thd, ga, gad, k = _rk4_level_ideal(th, thd, ga, gad, v, s * accel, torque, torque, s, n,
+                                                       seg / n, p)
+            x = x + p[P_BODY_RADIUS] * (th_new - th)
+            th = th_new
+            passes += k
+        elif seg > 0.0:
             th, thd, ga, gad, x, k, _, low = body_segment(th, thd, ga, gad, x, ideal_rod(v, s * accel, torque),
                                                           torque, s, seg, method, h_max, rtol, atol, p, terrain,
                                                           check)
@@ -480,24 +547,26 @@ def _thread_pool() -> ThreadPoolExecutor:
     return _pool
 
 
-def run_rows(kernel, rows: tuple, scalars: tuple, parallel: bool | None = None) -> None:
-    """Call the compiled ``kernel(*rows, *scalars)`` on a batch, split over threads when it pays.
+def run_rows(kernel, rows: tuple, scalars: tuple, parallel: bool | None = None, tail: tuple = ()) -> None:
+    """Call the compiled ``kernel(*rows, *tail, *scalars)`` on a batch, split over threads when it pays.
 
-    ``rows`` are arrays whose first axis is the batch (the kernel treats each row on its own);
-    by default batches of at least `PARALLEL_THRESHOLD` rows are cut into a few chunks per
-    core, each run by a thread of a pool (the kernels release the GIL).
+    ``rows`` are arrays whose first axis is the batch (the kernel treats each row on its own),
+    ``tail`` arguments every part receives whole; by default batches of at least
+    `PARALLEL_THRESHOLD` rows are cut into a few chunks per core, each run by a thread of a
+    pool (the kernels release the GIL).
     """
     n = rows[0].shape[0]
     if parallel is None:
         parallel = n >= PARALLEL_THRESHOLD and WORKERS > 1
     if not parallel:
-        kernel(*rows, *scalars)
+        kernel(*rows, *tail, *scalars)
         return
     # A few chunks per thread even out robots whose steps cost more (reversals, adaptive steps).
     bounds = np.linspace(0, n, min(n, 2 * WORKERS) + 1).astype(int)
     pool = _thread_pool()
     futures = [
-        pool.submit(kernel, *(r[a:b] for r in rows), *scalars) for a, b in zip(bounds[:-1], bounds[1:]) if b > a
+        pool.submit(kernel, *(r[a:b] for r in rows), *tail, *scalars) for a, b in zip(bounds[:-1], bounds[1:])
+        if b > a
     ]
     for future in futures:
         future.result()

@@ -16,7 +16,8 @@ import hashlib
 import os
 
 KERNEL_SOURCES = ("kernel_parameters.py", "terrain.py", "dynamics.py", "rod.py", "integrate.py", "simulator.py",
-                  "observation.py", "hardware.py", "sensors.py", "motor.py", "hardware_state.py")
+                  "observation.py", "hardware.py", "sensors.py", "motor.py", "hardware_state.py",
+                  "diagnostics.py")
 """The files that define compiled kernels or the constants they read, in this folder."""
 STAMP_NAME = "kernels.sha256"
 

@@ -9,23 +9,16 @@ knows nothing of tasks, rewards or observations: the env layer builds those on t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from .diagnostics import D_UPPER, DIAGNOSTICS, NO_DIAGNOSTICS, write_diagnostics
 from .dynamics import (
-    GAMMA,
-    GAMMA_DOT,
-    HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
-    ROD_POSITION,
-    ROD_VELOCITY,
-    STROKE,
     THETA,
     THETA_DOT,
-    contact_force_at,
     rest_state,
 )
 from .hardware_state import DC_MOTOR, SENSORS, HardwareSnapshot, HardwareState, step_rows_hardware
@@ -34,44 +27,35 @@ from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
 from .robot_terrains import RobotTerrains, padded
 from .settings import EnvSettings
-from .terrain import Terrain, path_shape
+from .terrain import Terrain
 
-__all__ = ["FluidRollSimulator", "Snapshot"]
+__all__ = ["FluidRollSimulator", "Snapshot", "DIAGNOSTICS"]
 
 
 @njit(**KERNEL_OPTIONS)
 def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque, normal,
-               max_torque, dt, method, h_max, rtol, atol):
-    """One control step of every robot, with its bookkeeping (the simulator's inner loop)."""
+               diagnostics, max_torque, dt, report, method, h_max, rtol, atol):
+    """One control step of every robot, with its bookkeeping (the simulator's inner loop); with ``report``,
+    each robot's `DIAGNOSTICS` row into ``diagnostics`` right after its step."""
+    end_normal = np.empty(1)
     for i in range(states.shape[0]):
         prev_theta[i] = states[i, THETA]
         torque = actions[i] * max_torque
-        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol, normal[i:i + 1],
-                        False)
+        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol, end_normal, report)
+        normal[i] = end_normal[0]
         passes[i] = k
         motor_torque[i] = torque
         if k >= 0:  # a failed step is undone: the clock and the counter stay
             time[i] += dt
             circulations[i] += k
+        if report:
+            write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
 
 
 @njit(**KERNEL_OPTIONS)
-def _ground_rows(states, torques, params, terrains, known_normal, out):
-    """Height h(X) (m), slope angle α (rad) and normal force N (N) of every robot, docs/model.md §11.
-
-    N is taken from ``known_normal`` where the step computed it (not NaN), else computed here.
-    """
-    for i in range(states.shape[0]):
-        s = states[i]
-        x = s[HORIZONTAL_POSITION]
-        h, dh, _ = path_shape(x, terrains[i])
-        out[i, 0] = h
-        out[i, 1] = math.atan(dh)
-        n = known_normal[i]
-        if n != n:
-            n = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
-                                 torques[i], params[i], terrains[i])
-        out[i, 2] = n
+def _diagnostics_rows(rows, states, params, terrains, time, torques, normal, out):
+    for i in rows:
+        write_diagnostics(i, states, params, terrains, time, torques, normal, out[i])
 
 
 @dataclass(frozen=True)
@@ -182,6 +166,7 @@ class FluidRollSimulator:
         self.task_state = np.zeros((n, int(task_state_size)))
         self.passes = np.zeros(n, dtype=np.int64)
         self.normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
+        self._row_block = np.empty((n, len(DIAGNOSTICS)))  # `info`'s scratch rows
         uses_hardware = self.settings.uses_hardware if hardware is None else bool(hardware)
         self.hardware = HardwareState(n, self.settings, self.params) if uses_hardware else None
 
@@ -241,11 +226,14 @@ class FluidRollSimulator:
         self.hardware.start_sensors(rows, self.states, self.param_matrix, self.terrain_rows, seeds, biases,
                                     self.settings.dt)
 
-    def step(self, actions: np.ndarray) -> np.ndarray:
+    def step(self, actions: np.ndarray, diagnostics: np.ndarray | None = None) -> np.ndarray:
         """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``.
 
-        ``actions``: (N,) float64 in [-1, 1] (validated and clipped by the caller). Returns the
-        (N,) bool mask of robots whose step was refused: their integration failed (non-finite or
+        ``actions``: (N,) float64 in [-1, 1] (validated and clipped by the caller).
+        ``diagnostics``: an (N, len(`DIAGNOSTICS`)) float64 C-contiguous array that receives every
+        robot's diagnostics after its step, in the same compiled call (what `infos` reports; the
+        motor's energies are in ``hardware.energy``); None: none are computed. Returns the (N,)
+        bool mask of robots whose step was refused: their integration failed (non-finite or
         exploding state, see `integrate.advance_one`) or, on a terrain with the contact check, the
         carrier would have left the ground (`lost_contact`). Their step is undone: their state
         and clock stay as they were.
@@ -258,21 +246,25 @@ class FluidRollSimulator:
                 flags = (DC_MOTOR if s.motor == "dc" else 0) | (SENSORS if s.observation == "sensors" else 0)
                 self._step_scalars = (s.max_torque, s.dt, flags, i.code, i.h_max, i.rtol, i.atol)
             self._scalars_of = s
+        report = diagnostics is not None
+        block = diagnostics if report else NO_DIAGNOSTICS
+        if report and (block.shape != (self.num_robots, len(DIAGNOSTICS)) or not block.flags.c_contiguous):
+            raise ValueError(f"diagnostics must be a C-contiguous ({self.num_robots}, {len(DIAGNOSTICS)}) array, "
+                             f"got {block.shape}")
+        scalars = self._step_scalars
         if self.hardware is None:
-            run_rows(
-                _step_rows,
-                (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
-                 self.circulations, self.motor_torque, self.normal_force),
-                self._step_scalars,
-            )
+            rows = (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta,
+                    self.time, self.circulations, self.motor_torque, self.normal_force)
+            kernel, scalars = _step_rows, scalars[:2] + (report,) + scalars[2:]
         else:
             h = self.hardware
-            run_rows(
-                step_rows_hardware,
-                (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta, self.time,
-                 self.circulations, self.motor_torque, self.normal_force, h.matrix, h.state, h.rng),
-                self._step_scalars,
-            )
+            rows = (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta,
+                    self.time, self.circulations, self.motor_torque, self.normal_force, h.matrix, h.state, h.rng)
+            kernel, scalars = step_rows_hardware, scalars[:3] + (report,) + scalars[3:]
+        if report:
+            run_rows(kernel, rows + (block,), scalars)
+        else:  # the unused block is one row: it must not be split with the batch
+            run_rows(kernel, rows, scalars, tail=(block,))
         return self.passes < 0
 
     # -- state ---------------------------------------------------------------------------------
@@ -320,50 +312,36 @@ class FluidRollSimulator:
         return other
 
     # -- diagnostics -----------------------------------------------------------------------------
-    def ground(self) -> np.ndarray:
-        """(N, 3): each robot's height h(X) (m), slope angle α (rad) and normal force N (N) under its last torque."""
-        out = np.empty((self.num_robots, 3))
-        run_rows(_ground_rows, (self.states, self.motor_torque, self.param_matrix, self.terrain_rows,
-                                self.normal_force, out), ())
+    def diagnostics(self, rows=None, out: np.ndarray | None = None) -> np.ndarray:
+        """(N, len(`DIAGNOSTICS`)) block of every robot's diagnostics now, or only rows ``rows`` written into
+        ``out`` (for robots just reset, between a step's diagnostics and its info)."""
+        out = np.empty((self.num_robots, len(DIAGNOSTICS))) if out is None else out
+        rows = np.arange(self.num_robots) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
+        _diagnostics_rows(rows, self.states, self.param_matrix, self.terrain_rows, self.time, self.motor_torque,
+                          self.normal_force, out)
         return out
 
-    def info(self, row: int) -> dict:
-        """The physical diagnostics of robot ``row`` as Python scalars (see `infos`)."""
-        th, thd, ga, gad, d, v, s, x = self.states[row].tolist()
-        height, slope, normal = self.ground_row(row)
-        info = {
-            "theta": th,
-            "theta_dot": thd,
-            "gamma": ga,
-            "gamma_dot": gad,
-            "rod_position": d,
-            "rod_velocity": v,
-            "stroke": s,
-            "x": float(self.param_matrix[row, P_BODY_RADIUS]) * th,
-            "horizontal_position": x,
-            "height": height,
-            "slope_angle": slope,
-            "normal_force": normal,
-            "time": float(self.time[row]),
-            "motor_torque": float(self.motor_torque[row]),
-            "circulations": int(self.circulations[row]),
-            "upper_hemisphere": math.cos(th + ga) < 0.0,
-        }
+    def ground(self) -> np.ndarray:
+        """(N, 3): each robot's height h(X) (m), slope angle α (rad) and normal force N (N) under its last torque."""
+        return self.diagnostics()[:, 9:12].copy()
+
+    def info(self, row: int, block: np.ndarray | None = None) -> dict:
+        """The physical diagnostics of robot ``row`` as Python scalars (see `infos`), from its row of
+        ``block`` (a diagnostics block of the last step) or computed now."""
+        if block is None:
+            block = self.diagnostics([row], self._row_block)
+        values = block[row].tolist()
+        info = dict(zip(DIAGNOSTICS, values))
+        info["circulations"] = int(self.circulations[row])
+        info["upper_hemisphere"] = values[D_UPPER] > 0.5
         if self.hardware is not None and self.settings.motor == "dc":  # the motor's energy in the last step
             energy = self.hardware.energy[row].tolist()
             info["motor_electrical_energy"], info["motor_mechanical_work"] = energy
         return info
 
-    def ground_row(self, row: int) -> tuple[float, float, float]:
-        """Robot ``row``'s height (m), slope angle (rad) and normal force (N), as in `ground`."""
-        out = np.empty((1, 3))
-        i = slice(row, row + 1)
-        _ground_rows(self.states[i], self.motor_torque[i], self.param_matrix[i], self.terrain_rows[i],
-                     self.normal_force[i], out)
-        return float(out[0, 0]), float(out[0, 1]), float(out[0, 2])
-
-    def infos(self) -> dict:
-        """The physical diagnostics of all robots, each an (N,) array.
+    def infos(self, block: np.ndarray | None = None) -> dict:
+        """The physical diagnostics of all robots, each an (N,) array: columns (views) of ``block``, a
+        diagnostics block of the last step that nobody writes again, or of one computed now.
 
         ``theta``, ``theta_dot``, ``gamma``, ``gamma_dot`` (rad, rad/s), ``rod_position`` (m),
         ``rod_velocity`` (m/s), ``stroke``, ``x`` = R θ (m, the distance rolled along the path),
@@ -374,28 +352,11 @@ class FluidRollSimulator:
         ``motor_mechanical_work``, the energy the motor drew and the work it did on the screw in
         the last step (J).
         """
-        s = self.states
-        ground = self.ground()
-        infos = {
-            "theta": s[:, THETA].copy(),
-            "theta_dot": s[:, THETA_DOT].copy(),
-            "gamma": s[:, GAMMA].copy(),
-            "gamma_dot": s[:, GAMMA_DOT].copy(),
-            "rod_position": s[:, ROD_POSITION].copy(),
-            "rod_velocity": s[:, ROD_VELOCITY].copy(),
-            "stroke": s[:, STROKE].copy(),
-            "x": self.radius * s[:, THETA],
-            "horizontal_position": s[:, HORIZONTAL_POSITION].copy(),
-            "height": ground[:, 0],
-            "slope_angle": ground[:, 1],
-            "normal_force": ground[:, 2],
-            "time": self.time.copy(),
-            "motor_torque": self.motor_torque.copy(),
-            "circulations": self.circulations.copy(),
-            "upper_hemisphere": np.cos(s[:, THETA] + s[:, GAMMA]) < 0.0,
-        }
+        block = self.diagnostics() if block is None else block
+        infos = {name: block[:, k] for k, name in enumerate(DIAGNOSTICS[:D_UPPER])}
+        infos["circulations"] = self.circulations.copy()
+        infos["upper_hemisphere"] = block[:, D_UPPER] > 0.5
         if self.hardware is not None and self.settings.motor == "dc":
             infos["motor_electrical_energy"] = self.hardware.energy[:, 0].copy()
             infos["motor_mechanical_work"] = self.hardware.energy[:, 1].copy()
         return infos
-
