@@ -91,6 +91,8 @@ class FluidRollCore:
         self.observation_names = names + tuple(self.task.extra_observations)
         self.observation_low = np.concatenate([low, self.task.extra_low]).astype(np.float32)
         self.observation_high = np.concatenate([high, self.task.extra_high]).astype(np.float32)
+        self._extras = bool(self.task.extra_observations)
+        self._task_info = type(self.task).info is not Task.info  # the base class reports nothing
         self._obs = np.zeros((self.num_robots, len(names)), dtype=np.float32)
         state_size = len(OBSERVATION_NAMES)
         self._state_obs = self._obs if not sensors else np.zeros((self.num_robots, state_size), dtype=np.float32)
@@ -184,7 +186,7 @@ class FluidRollCore:
             observe_sensors(self.sim.hardware.state, self.sim.hardware.matrix, self.sim.param_matrix, self._obs)
         else:
             observe(self.sim.states, self.sim.param_matrix, self._obs)
-        return self._with_extras(self._obs)
+        return self._with_extras(self._obs) if self._extras else self._obs.copy()
 
     def state_observations(self) -> np.ndarray:
         """(N, 7 + task entries) float32 state observations, whatever the env observes.
@@ -193,11 +195,9 @@ class FluidRollCore:
         ``optimal``); the same as `observations` with ``observation="state"``.
         """
         observe(self.sim.states, self.sim.param_matrix, self._state_obs)
-        return self._with_extras(self._state_obs)
+        return self._with_extras(self._state_obs) if self._extras else self._state_obs.copy()
 
     def _with_extras(self, base: np.ndarray) -> np.ndarray:
-        if not self.task.extra_observations:
-            return base.copy()
         extras = np.clip(self.task.observation_extras(self.robots), self.task.extra_low, self.task.extra_high)
         return np.concatenate([base, extras.astype(np.float32)], axis=1)
 
@@ -205,8 +205,9 @@ class FluidRollCore:
         """The physical diagnostics of one robot and the task's quantities, as Python scalars (``block``: the
         diagnostics of the last step, as `step` wrote them; None: computed now)."""
         info = self.sim.info(row, block)
-        for key, value in self.task.info(self.robots).items():
-            info[key] = value[row].item()
+        if self._task_info:
+            for key, value in self.task.info(self.robots).items():
+                info[key] = value[row].item()
         if self.randomize:
             info["randomized"] = self._drawn_info[row].copy()
         return info

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import math
+from operator import itemgetter
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from ..physics.diagnostics import DIAGNOSTICS
+from ..physics.integrate import LOST_CONTACT
 from ..physics.settings import EnvSettings
 from .core import FluidRollCore, parse_reset_options, validate_actions
 from .tasks import Task
 
 __all__ = ["FluidRollEnv"]
+
+
+_FIRST = itemgetter(0)
 
 
 class FluidRollEnv(gym.Env):
@@ -254,18 +259,17 @@ class FluidRollEnv(gym.Env):
         else:
             self._action[:] = validate_actions(action)
         rewards, terminated, terms, failed = self.core.step(self._action, self._block)
-        self._last_terms = {k: float(v[0]) for k, v in terms.items()}
-        lost_contact = bool(self.core.sim.lost_contact[0])
-        numerical_error = bool(failed[0]) and not lost_contact
+        # Python floats of each (1,) term without a Python-level loop: this step is kept lean on purpose.
+        self._last_terms = dict(zip(terms, map(float, map(_FIRST, terms.values()))))
+        refused = bool(failed[0])
+        lost_contact = refused and int(self.core.sim.passes[0]) == LOST_CONTACT
+        info = self.core.info(0, self._block)
+        info["reward_terms"] = self._last_terms
+        info["numerical_error"] = refused and not lost_contact
+        info["lost_contact"] = lost_contact
         if self.render_mode == "human":
             self.render()
-        return (
-            self.core.observations()[0],
-            float(rewards[0]),
-            bool(terminated[0]),
-            bool(failed[0]),
-            self._info(numerical_error, lost_contact, self._block),
-        )
+        return self.core.observations()[0], float(rewards[0]), bool(terminated[0]), refused, info
 
     def render(self):
         if self.render_mode is None:

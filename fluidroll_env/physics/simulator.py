@@ -253,12 +253,12 @@ class FluidRollSimulator:
                              f"got {block.shape}")
         scalars = self._step_scalars
         if self.hardware is None:
-            rows = (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta,
+            rows = (self.states, actions, self.param_matrix, self.terrains.matrix, self.passes, self.prev_theta,
                     self.time, self.circulations, self.motor_torque, self.normal_force)
             kernel, scalars = _step_rows, scalars[:2] + (report,) + scalars[2:]
         else:
             h = self.hardware
-            rows = (self.states, actions, self.param_matrix, self.terrain_rows, self.passes, self.prev_theta,
+            rows = (self.states, actions, self.param_matrix, self.terrains.matrix, self.passes, self.prev_theta,
                     self.time, self.circulations, self.motor_torque, self.normal_force, h.matrix, h.state, h.rng)
             kernel, scalars = step_rows_hardware, scalars[:3] + (report,) + scalars[3:]
         if report:
