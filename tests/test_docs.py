@@ -172,3 +172,32 @@ def test_media_script_draws_the_picture(tmp_path):
     bad = subprocess.run([sys.executable, os.path.join(DOCS, "make_media.py"), "nope"], capture_output=True,
                          text=True, timeout=300, cwd=ROOT)
     assert bad.returncode == 2 and "unknown nope" in bad.stderr
+
+
+def test_model_and_terrain_figures_are_what_the_code_measures():
+    """docs/model.md §11's climb at 6° and docs/terrain.md's normal force at 1 mN·m are what the env gives: the
+    PD law from rest climbs X(4 s) on a 6° slope, and a constant 1 mN·m from rest takes N to its minimum."""
+    import math
+
+    import gymnasium as gym
+
+    from fluidroll_env.control import make_controller
+    from fluidroll_env.control.rollout import run_episode
+    from fluidroll_env.physics.terrain import Terrain
+
+    model = open(os.path.join(DOCS, "model.md"), encoding="utf-8").read()
+    terrain = open(os.path.join(DOCS, "terrain.md"), encoding="utf-8").read()
+    climb = float(re.search(r"climbs (\d+\.\d+) m in 4 s at 6°", model).group(1))
+    step_ends, within = (float(v.replace("−", "-")) for v in re.search(
+        r"at 1 mN·m (−\d+\.\d) N at the step\s+ends \((−\d+\.\d) N within the steps", terrain).groups())
+
+    env = gym.make("FluidRoll-v0", terrain=Terrain.slope(math.radians(6)), reset_noise_scale=0.0)
+    x = run_episode(env, make_controller("pd"), seed=0)["horizontal_position"]
+    env.close()
+    assert len(x) == 201 and climb == pytest.approx(x[-1], abs=0.005)
+    for dt, figure in ((0.02, step_ends), (0.001, within)):
+        env = gym.make("FluidRoll-v0", max_torque=1e-3, reset_noise_scale=0.0, dt=dt,
+                       max_episode_steps=round(4 / dt))
+        force = run_episode(env, make_controller("const:1"), seed=0)["normal_force"]
+        env.close()
+        assert len(force) == round(4 / dt) + 1 and figure == pytest.approx(force.min(), abs=0.05)
