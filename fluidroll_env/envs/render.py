@@ -30,6 +30,7 @@ WIDTH, HEIGHT = 600, 400
 PIXELS_PER_METRE = 700.0  # at HEIGHT pixels and the paper's R = 0.145 m
 TICK_SPACING = 0.1  # m between ground ticks
 LABEL_EVERY = 5  # label every fifth tick (0.5 m)
+TRACK_ROOM = 9  # pixels at the bottom kept free of ground labels: a race track's strip and its marker
 
 PALETTE = {
     "sky": (246, 248, 252),
@@ -65,6 +66,8 @@ class RobotView:
         body_radius, pipe_radius, core_diameter: the robot's R, r and D_c (m).
         terrain: the robot's `Terrain` (None: flat ground).
         horizontal_position: the centre's horizontal position X on the terrain (m).
+        ended: how the episode ended if it ended early (e.g. ``"ended at 4.12 s: escaped the pit"``): the
+            picture is greyed and says so; empty while it runs.
     """
 
     theta: float
@@ -79,6 +82,7 @@ class RobotView:
     core_diameter: float = _PAPER.core_diameter
     terrain: object = None
     horizontal_position: float = 0.0
+    ended: str = ""
 
     @property
     def pattern(self) -> str:
@@ -107,7 +111,8 @@ class Lane:
         color: its colour (RGB), a swatch beside the label and its marker on the track.
         positions: every robot's x (m) at this instant, this lane's included (empty: no track).
         index: which of ``positions`` is this lane's robot.
-        track_length: the distance (m) the full width of the track stands for.
+        track_length: the distance (m) at the track's right end.
+        track_start: the distance (m) at its left end (negative when a robot rolls backwards).
     """
 
     label: str
@@ -115,6 +120,7 @@ class Lane:
     positions: tuple[float, ...] = ()
     index: int = 0
     track_length: float = 1.0
+    track_start: float = 0.0
 
 
 class Renderer:
@@ -173,6 +179,8 @@ class Renderer:
         self._draw_readout(view, lane)
         if lane is not None and lane.positions:
             self._draw_track(lane)
+        if view.ended:
+            self._draw_ended(view.ended)
 
         if self.mode == "human":
             self.window.blit(surf, (0, 0))
@@ -181,6 +189,11 @@ class Renderer:
             self.clock.tick(self.fps)
             return None
         return np.transpose(np.array(pg.surfarray.pixels3d(surf)), (1, 0, 2)).copy()
+
+    def _label_top(self, top: float, height: int) -> float:
+        """``top`` moved up so that a label ``height`` pixels high stays above the picture's bottom edge and the
+        race track's strip (`TRACK_ROOM` pixels)."""
+        return min(top, self.height - TRACK_ROOM - height)
 
     def draw_ground(self, x: float, scale: float) -> None:
         """The ground under a carrier at displacement ``x`` (m), with distance ticks (``scale``: pixels per metre)."""
@@ -192,10 +205,16 @@ class Renderer:
         for k in range(math.floor((x - half_width_m) / TICK_SPACING), math.ceil((x + half_width_m) / TICK_SPACING) + 1):
             sx = self.width // 2 + (k * TICK_SPACING - x) * scale
             labelled = k % LABEL_EVERY == 0
-            pg.draw.line(surf, PALETTE["ground"], (sx, gy), (sx, gy + (major if labelled else minor)), 2)
             if labelled:
                 label = self.font.render(f"{k * TICK_SPACING:.1f} m", True, PALETTE["text"])
-                surf.blit(label, (sx - label.get_width() / 2, gy + major + 2))
+                if not 0 <= sx - label.get_width() / 2 <= self.width - label.get_width():
+                    label = None  # it would be cut at the picture's edge
+                top = self._label_top(gy + major + 2, label.get_height() if label else 0)
+                pg.draw.line(surf, PALETTE["ground"], (sx, gy), (sx, max(gy, min(gy + major, top - 1))), 2)
+                if label:
+                    surf.blit(label, (sx - label.get_width() / 2, top))
+            else:
+                pg.draw.line(surf, PALETTE["ground"], (sx, gy), (sx, gy + minor), 2)
 
     def _draw_robot(self, view: RobotView, scale: float, cx: float, cy: float) -> None:
         pg, surf = self.pygame, self.surface
@@ -241,25 +260,44 @@ class Renderer:
         passes = "" if view.circulations == 0 else f", {view.circulations} pass{'es' if view.circulations > 1 else ''}"
         texts = [f"t = {view.time:.2f} s", f"x = {view.x:.3f} m",
                  ("swinging" if view.pattern == "swing" else "circulating") + passes]
+        if view.terrain is not None and not view.terrain.is_flat:
+            h_now = float(view.terrain.height(view.horizontal_position))
+            texts.append(f"X = {view.horizontal_position:.3f} m, h = {h_now:+.3f} m")
         width = max(font.size(t)[0] for t in texts)
         for i, text in enumerate(texts):
             surf.blit(font.render(text, True, PALETTE["text"]), (self.width - margin - width, margin + i * line))
 
     def _draw_track(self, lane: Lane) -> None:
-        """A strip along the bottom: every robot's distance on one scale, this lane's robot in its colour."""
+        """A strip along the bottom: every robot's distance on one scale (``track_start`` to ``track_length``), this
+        lane's robot in its colour, filled from x = 0 (a tick) to its distance."""
         pg, surf = self.pygame, self.surface
         y, h = self.height - 5, 4
+        span = max(lane.track_length - lane.track_start, 1e-9)
 
         def column(x: float) -> float:
-            return float(np.clip(x / lane.track_length, 0.0, 1.0)) * (self.width - 6)
+            return float(np.clip((x - lane.track_start) / span, 0.0, 1.0)) * (self.width - 6)
 
-        mine = column(lane.positions[lane.index])
+        mine, zero = column(lane.positions[lane.index]), column(0.0)
         pg.draw.rect(surf, PALETTE["gauge"], (0, y, self.width, h))
-        pg.draw.rect(surf, lane.color, (0, y, mine, h))
+        pg.draw.rect(surf, lane.color, (min(zero, mine), y, abs(mine - zero), h))
+        if lane.track_start < 0:
+            pg.draw.rect(surf, PALETTE["text"], (zero, y - 2, 1, h + 2))
         for i, x in enumerate(lane.positions):
             if i != lane.index:
                 pg.draw.rect(surf, PALETTE["ground"], (column(x), y, 2, h))
         pg.draw.rect(surf, lane.color, (mine, y - 3, 6, h + 3))
+
+    def _draw_ended(self, text: str) -> None:
+        """Grey the picture and say, in its middle, how the episode ended."""
+        pg, surf = self.pygame, self.surface
+        veil = pg.Surface((self.width, self.height), pg.SRCALPHA)
+        veil.fill((255, 255, 255, 150))
+        surf.blit(veil, (0, 0))
+        label = self.font.render(text, True, PALETTE["text"])
+        box = label.get_rect(center=(self.width // 2, self.height // 2))
+        pg.draw.rect(surf, PALETTE["sky"], box.inflate(10, 6))
+        pg.draw.rect(surf, PALETTE["ground"], box.inflate(10, 6), 1)
+        surf.blit(label, box)
 
     def _draw_terrain(self, view: RobotView, scale: float, cx: float, cy: float) -> None:
         """The ground of ``view.terrain`` under the centre path, with ticks at every 0.1 m of horizontal position X
@@ -279,12 +317,16 @@ class Renderer:
         for k, gx, gy in zip(ticks, ticks * TICK_SPACING, tick_y):
             sx, sy = cx + (gx - x_now) * scale, cy - (gy - h_now) * scale
             labelled = k % LABEL_EVERY == 0
-            pg.draw.line(surf, PALETTE["ground"], (sx, sy), (sx, sy + (major if labelled else minor)), 2)
             if labelled:
                 label = self.font.render(f"X {gx:.1f} m", True, PALETTE["text"])
-                surf.blit(label, (sx - label.get_width() / 2, sy + major + 2))
-        text = self.font.render(f"X = {x_now:.3f} m, h = {h_now:+.3f} m", True, PALETTE["text"])
-        surf.blit(text, (self.width - text.get_width() - 14, self.height - text.get_height() - 6))
+                if not 0 <= sx - label.get_width() / 2 <= self.width - label.get_width():
+                    label = None  # it would be cut at the picture's edge
+                top = self._label_top(sy + major + 2, label.get_height() if label else 0)
+                pg.draw.line(surf, PALETTE["ground"], (sx, sy), (sx, max(sy, min(sy + major, top - 1))), 2)
+                if label:
+                    surf.blit(label, (sx - label.get_width() / 2, top))
+            else:
+                pg.draw.line(surf, PALETTE["ground"], (sx, sy), (sx, sy + minor), 2)
 
     def close(self):
         if self.window is not None:

@@ -27,9 +27,14 @@ from ..recording import CONTROLLER_COLORS, Recording
 
 __all__ = ["write_replay", "replay_html", "replay_data", "SCHEMA"]
 
-SCHEMA = "fluidroll-replay/1"
+SCHEMA = "fluidroll-replay/2"
 DIGITS = 6
 """Decimals kept of every recorded value (m, rad, mN·m) in the page."""
+TERRAIN_MARGIN = 3.0
+"""How far (m) beyond the robots' farthest horizontal positions the page's terrain reaches (a lane shows ±2.3 m)."""
+TERRAIN_STEP = 0.005
+"""Spacing (m) of the terrain's samples in the page (coarser, up to `TERRAIN_SAMPLES` of them, on long ranges)."""
+TERRAIN_SAMPLES = 20_000
 
 
 def _hex(rgb) -> str:
@@ -44,16 +49,24 @@ def replay_data(recording: Recording) -> dict:
     """The data the page inlines (schema `SCHEMA`).
 
     ``{"schema", "env_id", "seed", "dt" (s), "frames", "max_torque_mNm", "track_length" (m),
-    "geometry": {"body_radius", "pipe_radius", "core_diameter"} (m), "palette": {name: "#rrggbb"},
-    "controllers": [{"name", "color", "x" (m), "theta", "phi" (rad, unwrapped), "torque_mNm",
-    "circulations", "passes": [[frame, passes so far], ...]}]}``; every per-frame list has one
+    "track_start" (m), "geometry": {"body_radius", "pipe_radius", "core_diameter"} (m),
+    "palette": {name: "#rrggbb"}, "terrain": null or {"X", "h", "ground_x", "ground_y"} (m: the centre path
+    h(X) sampled, and the ground point under each sample), "controllers": [{"name", "color", "x" (m),
+    "theta", "phi" (rad, unwrapped), "torque_mNm", "circulations", "passes": [[frame, passes so far], ...],
+    "X" (m, on a terrain only), "end": null or {"frame", "reason"}}]}``; every per-frame list has one
     entry per control instant of that controller's episode, reset included.
+
+    Raises:
+        ValueError: a value that cannot be drawn (`Recording.check` names it).
     """
+    recording.check()
     p = recording.params
+    terrain = recording.terrain if recording.terrain is not None and not recording.terrain.is_flat else None
     controllers = []
     for i, (name, tr) in enumerate(zip(recording.names, recording.trajectories)):
-        circulations = np.asarray(tr["circulations"], dtype=int)
+        circulations = np.asarray(tr["circulations"], dtype=float).round().astype(int)
         changes = np.flatnonzero(np.diff(circulations) != 0) + 1
+        end = recording.end(i)
         controllers.append({
             "name": name,
             "color": CONTROLLER_COLORS[i % len(CONTROLLER_COLORS)],
@@ -63,7 +76,10 @@ def replay_data(recording: Recording) -> dict:
             "torque_mNm": _rounded(np.asarray(tr["motor_torque"]) * 1e3),
             "circulations": circulations.tolist(),
             "passes": [[int(j), int(circulations[j])] for j in changes],
+            **({"X": _rounded(tr["horizontal_position"])} if terrain is not None else {}),
+            "end": None if end is None else {"frame": end[0], "reason": end[1]},
         })
+    start, length = recording.track_range()
     return {
         "schema": SCHEMA,
         "env_id": recording.env_id,
@@ -71,11 +87,24 @@ def replay_data(recording: Recording) -> dict:
         "dt": recording.dt,
         "frames": recording.num_frames,
         "max_torque_mNm": recording.max_torque * 1e3,
-        "track_length": recording.track_length(),
+        "track_length": length,
+        "track_start": start,
         "geometry": {"body_radius": p.body_radius, "pipe_radius": p.pipe_radius, "core_diameter": p.core_diameter},
         "palette": {name: _hex(rgb) for name, rgb in PALETTE.items()},
+        "terrain": None if terrain is None else _terrain_samples(recording, terrain),
         "controllers": controllers,
     }
+
+
+def _terrain_samples(recording: Recording, terrain) -> dict:
+    """The centre path h(X) and the ground under it, sampled over the robots' range plus `TERRAIN_MARGIN`."""
+    positions = np.concatenate([np.asarray(tr["horizontal_position"], dtype=float) for tr in recording.trajectories])
+    lo, hi = float(positions.min()) - TERRAIN_MARGIN, float(positions.max()) + TERRAIN_MARGIN
+    count = min(TERRAIN_SAMPLES, int(np.ceil((hi - lo) / TERRAIN_STEP)) + 1)
+    centre = np.linspace(lo, hi, count)
+    ground_x, ground_y = terrain.ground(centre, recording.params.body_radius)
+    return {"X": _rounded(centre), "h": _rounded(terrain.height(centre)), "ground_x": _rounded(ground_x),
+            "ground_y": _rounded(ground_y)}
 
 
 def replay_html(recording: Recording, title: str | None = None) -> str:
@@ -90,6 +119,7 @@ def replay_html(recording: Recording, title: str | None = None) -> str:
                                 f"{recording.dt * 1e3:g} ms) of every controller, on the same time axis."),
         "FOOTER": html.escape("Written by fluidroll_env.studies.replay. Keys: space plays or pauses, the arrows "
                               "step one frame, Home and End jump to the ends; a click on a plot jumps to that time."),
+        "SCHEMA": SCHEMA,
         "CSS": folder.joinpath("player.css").read_text(encoding="utf-8"),
         "SCRIPT": folder.joinpath("player.js").read_text(encoding="utf-8"),
         "DATA": data.replace("<", "\\u003c"),  # nothing in the data can close its <script> element

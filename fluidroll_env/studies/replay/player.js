@@ -1,27 +1,153 @@
 // The FluidRoll replay player: draws every controller's robot from the inlined episode data,
 // with play/pause, speed, a scrub bar, frame steps, and x(t), phi(t), T_m(t) plots with a cursor.
-// No network, no libraries: the data is the JSON in <script id="replay-data"> (schema fluidroll-replay/1).
+// No network, no libraries: the data is the JSON in <script id="replay-data"> (its schema is the
+// element's data-schema). Data that cannot be drawn is refused with a message naming what is wrong.
+// window.fluidrollReplay exposes what the page drew (lane texts, label boxes, layout) for scripts and tests.
 (function () {
   "use strict";
 
-  var data = JSON.parse(document.getElementById("replay-data").textContent);
+  var TWO_PI = 2 * Math.PI;
+  var FONT_PX = 12; // every text on the canvases, in CSS pixels
+  var PLOT_HEIGHT = 150; // CSS pixels
+  var SCALE_AT_PAPER_RADIUS = 210.0; // pixels per metre of a lane at the paper's R = 0.145 m
+  var FLASH_SECONDS = 0.3; // how long a pass over the top stays highlighted
+  var EVENTS_SHOWN = 40; // the latest passes listed; earlier ones are counted
+  var PALETTE_KEYS = ["sky", "earth", "ground", "shell", "pipe", "fluid", "swing", "circulation", "text",
+    "positive", "negative", "gauge"];
+
+  var body = document.body;
+  var problem = document.getElementById("problem");
+  var inspect = { lanes: [], plots: {}, layout: null };
+  window.fluidrollReplay = inspect;
+
+  function fail(message) {
+    problem.textContent = message;
+    problem.hidden = false;
+    body.classList.add("failed");
+    body.setAttribute("data-error", message);
+    body.setAttribute("data-ready", "error");
+  }
+
+  window.addEventListener("error", function (event) {
+    fail("The replay stopped: " + (event.message || "an error in the player") + ".");
+  });
+
+  // -- the data, checked before anything is drawn ------------------------------------------
+
+  function check(ok, message) {
+    if (!ok) { throw new Error(message); }
+  }
+
+  function isNumber(v) {
+    return typeof v === "number" && isFinite(v);
+  }
+
+  function isWhole(v) {
+    return isNumber(v) && Math.round(v) === v;
+  }
+
+  function checkSeries(owner, key, values, length, dt, whole) {
+    check(Array.isArray(values), owner + ": '" + key + "' is missing or not a list of numbers");
+    check(length === null || values.length === length,
+      owner + ": '" + key + "' has " + values.length + " values where 'x' has " + length);
+    for (var k = 0; k < values.length; k++) {
+      if (!(whole ? isWhole(values[k]) : isNumber(values[k]))) {
+        throw new Error(owner + ": " + key + "[" + k + "] (t = " + (k * dt).toFixed(2) + " s) is " +
+          JSON.stringify(values[k]) + ", not a " + (whole ? "whole number" : "finite number"));
+      }
+    }
+  }
+
+  function checkData(d, schema) {
+    check(d !== null && typeof d === "object" && !Array.isArray(d), "the episode data is not an object");
+    check(d.schema === schema, "the episode data has schema " + JSON.stringify(d.schema) + "; this player reads " +
+      JSON.stringify(schema));
+    check(isWhole(d.frames) && d.frames >= 1, "'frames' is " + JSON.stringify(d.frames) + ", not a whole number >= 1");
+    check(isNumber(d.dt) && d.dt > 0, "'dt' is " + JSON.stringify(d.dt) + ", not a positive number of seconds");
+    ["max_torque_mNm", "track_length", "track_start"].forEach(function (key) {
+      check(isNumber(d[key]), "'" + key + "' is " + JSON.stringify(d[key]) + ", not a finite number");
+    });
+    check(d.max_torque_mNm > 0, "'max_torque_mNm' must be positive, got " + d.max_torque_mNm);
+    check(d.track_length > d.track_start, "the track ends ('track_start', 'track_length') are out of order");
+    check(d.geometry && typeof d.geometry === "object", "'geometry' is missing");
+    ["body_radius", "pipe_radius", "core_diameter"].forEach(function (key) {
+      check(isNumber(d.geometry[key]) && d.geometry[key] > 0,
+        "geometry '" + key + "' is " + JSON.stringify(d.geometry[key]) + ", not a positive length");
+    });
+    check(d.palette && typeof d.palette === "object", "'palette' is missing");
+    PALETTE_KEYS.forEach(function (key) {
+      check(/^#[0-9a-f]{6}$/i.test(d.palette[key]), "palette colour '" + key + "' is " +
+        JSON.stringify(d.palette[key]) + ", not #rrggbb");
+    });
+    if (d.terrain !== null && d.terrain !== undefined) {
+      var t = d.terrain;
+      check(typeof t === "object" && Array.isArray(t.X) && t.X.length >= 2, "'terrain' needs at least two samples 'X'");
+      ["X", "h", "ground_x", "ground_y"].forEach(function (key) { checkSeries("terrain", key, t[key], t.X.length, 0); });
+      for (var k = 1; k < t.X.length; k++) {
+        check(t.X[k] > t.X[k - 1] && t.ground_x[k] >= t.ground_x[k - 1], "terrain: X[" + k + "] is not increasing");
+      }
+    }
+    check(Array.isArray(d.controllers) && d.controllers.length >= 1, "'controllers' is missing or empty");
+    var longest = 0;
+    d.controllers.forEach(function (c, i) {
+      check(c && typeof c === "object", "controller #" + (i + 1) + " is not an object");
+      var owner = "controller #" + (i + 1) + (typeof c.name === "string" ? " (" + JSON.stringify(c.name) + ")" : "");
+      check(typeof c.name === "string", owner + ": 'name' is not text");
+      check(/^#[0-9a-f]{6}$/i.test(c.color), owner + ": 'color' is " + JSON.stringify(c.color) + ", not #rrggbb");
+      checkSeries(owner, "x", c.x, null, d.dt);
+      var n = c.x.length;
+      check(n >= 1 && n <= d.frames, owner + ": 'x' has " + n + " values; the episode has " + d.frames + " frames");
+      longest = Math.max(longest, n);
+      checkSeries(owner, "theta", c.theta, n, d.dt);
+      checkSeries(owner, "phi", c.phi, n, d.dt);
+      checkSeries(owner, "torque_mNm", c.torque_mNm, n, d.dt);
+      checkSeries(owner, "circulations", c.circulations, n, d.dt, true);
+      if (d.terrain) { checkSeries(owner, "X", c.X, n, d.dt); }
+      check(Array.isArray(c.passes), owner + ": 'passes' is not a list");
+      c.passes.forEach(function (p, k) {
+        check(Array.isArray(p) && p.length === 2 && isWhole(p[0]) && isWhole(p[1]) && p[0] >= 0 && p[0] < n &&
+          (k === 0 || p[0] > c.passes[k - 1][0]), owner + ": passes[" + k + "] is " + JSON.stringify(p) +
+          ", not [frame, count] in order");
+      });
+      if (c.end !== null && c.end !== undefined) {
+        check(typeof c.end === "object" && isWhole(c.end.frame) && c.end.frame >= 0 && c.end.frame < n &&
+          typeof c.end.reason === "string", owner + ": 'end' is " + JSON.stringify(c.end) + ", not {frame, reason}");
+      } else {
+        c.end = null;
+      }
+    });
+    check(longest === d.frames, "'frames' is " + d.frames + " but the longest controller has " + longest);
+    return d;
+  }
+
+  var source = document.getElementById("replay-data");
+  var data;
+  try {
+    var parsed;
+    try {
+      parsed = JSON.parse(source.textContent);
+    } catch (e) {
+      throw new Error("the episode data is not valid JSON (" + e.message + "); the file may be truncated or altered");
+    }
+    data = checkData(parsed, source.getAttribute("data-schema"));
+  } catch (e) {
+    fail("This replay cannot be shown: " + e.message + ".");
+    return;
+  }
+
   var C = data.controllers;
   var N = data.frames;
   var DT = data.dt;
   var P = data.palette;
   var G = data.geometry;
-  var TWO_PI = 2 * Math.PI;
-
-  var LANE_WIDTH = 960;
-  var LANE_HEIGHT = 130;
-  var PLOT_HEIGHT = 150;
-  var PIXELS_PER_METRE = 700.0; // at a 400-pixel picture and the paper's R = 0.145 m, as the videos
-  var FLASH_SECONDS = 0.3; // how long a pass over the top stays highlighted
+  var TERRAIN = data.terrain || null;
+  var T_END = Math.max((N - 1) * DT, DT);
 
   var state = { frame: 0, playing: false, speed: 1, clock: 0, last: null };
 
   var el = {
     lanes: document.getElementById("lanes"),
+    trackCaption: document.getElementById("track-caption"),
     play: document.getElementById("play"),
     back: document.getElementById("step-back"),
     forward: document.getElementById("step-forward"),
@@ -30,6 +156,7 @@
     clock: document.getElementById("clock"),
     readout: document.querySelector("#readout tbody"),
     events: document.getElementById("events"),
+    earlier: document.getElementById("events-earlier"),
     noEvents: document.getElementById("no-events"),
     plots: {
       x: document.getElementById("plot-x"),
@@ -46,24 +173,49 @@
     return Math.min(frame, C[i].x.length - 1);
   }
 
-  function passesAt(i, frame) {
-    return C[i].circulations[row(i, frame)];
+  function ended(i, frame) {
+    return C[i].end !== null && frame >= C[i].end.frame;
   }
 
-  function setupCanvas(canvas, width, height) {
+  function endText(c) {
+    return "ended at " + (c.end.frame * DT).toFixed(2) + " s: " + c.end.reason;
+  }
+
+  // The number of entries of the sorted ``keys`` at or below ``value`` (binary search).
+  function countUpTo(keys, value) {
+    var lo = 0, hi = keys.length;
+    while (lo < hi) {
+      var mid = (lo + hi) >> 1;
+      if (keys[mid] <= value) { lo = mid + 1; } else { hi = mid; }
+    }
+    return lo;
+  }
+
+  function interp(xs, ys, x) {
+    var k = countUpTo(xs, x);
+    if (k <= 0) { return ys[0]; }
+    if (k >= xs.length) { return ys[xs.length - 1]; }
+    var a = xs[k - 1], b = xs[k];
+    return ys[k - 1] + (ys[k] - ys[k - 1]) * (x - a) / (b - a);
+  }
+
+  function decimalsOf(step) {
+    var d = 0;
+    while (d < 6 && Math.abs(Math.round(step * Math.pow(10, d)) - step * Math.pow(10, d)) > 1e-6) { d++; }
+    return d;
+  }
+
+  // A canvas drawn in CSS pixels: its backing store holds the device pixel ratio's worth of pixels.
+  function setupCanvas(canvas, height) {
     var ratio = window.devicePixelRatio || 1;
+    canvas.style.height = height + "px";
+    var width = Math.max(1, canvas.clientWidth);
     canvas.width = Math.round(width * ratio);
     canvas.height = Math.round(height * ratio);
-    canvas.style.maxWidth = width + "px";
     var ctx = canvas.getContext("2d");
     ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
-    return ctx;
+    return { ctx: ctx, width: width, height: height, ratio: ratio };
   }
-
-  // -- the lanes: one robot per controller, drawn as the videos draw it ----------------------
-
-  var laneCtx = setupCanvas(el.lanes, LANE_WIDTH, LANE_HEIGHT * C.length);
-  var trackLength = data.track_length;
 
   function circle(ctx, x, y, r, fill, stroke, width) {
     ctx.beginPath();
@@ -72,51 +224,114 @@
     if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = width; ctx.stroke(); }
   }
 
-  function drawGround(ctx, top, x, scale, groundY, fontPx) {
+  // -- the lanes: one robot per controller, drawn as the videos draw it ----------------------
+
+  var lane = null; // the lanes' layout, set by layout()
+  var trackSpan = data.track_length - data.track_start;
+
+  // A tick label centred at sx, or nothing where it would be cut at the lane's edges.
+  function tickLabel(ctx, text, sx, y, record) {
+    var w = ctx.measureText(text).width;
+    if (sx - w / 2 < 2 || sx + w / 2 > lane.width - 2) { return; }
+    ctx.fillText(text, sx, y);
+    record.push({ text: text, left: sx - w / 2, right: sx + w / 2, top: y, bottom: y + FONT_PX });
+  }
+
+  function labelTop(y, top) {
+    return Math.min(y, top + lane.height - 9 - FONT_PX);
+  }
+
+  function drawFlatGround(ctx, top, x, record) {
+    var W = lane.width, gy = top + lane.groundY, scale = lane.scale;
     ctx.fillStyle = P.earth;
-    ctx.fillRect(0, top + groundY, LANE_WIDTH, LANE_HEIGHT - groundY);
+    ctx.fillRect(0, gy, W, lane.height - lane.groundY);
     ctx.strokeStyle = P.ground;
     ctx.lineWidth = 3;
     ctx.beginPath();
-    ctx.moveTo(0, top + groundY);
-    ctx.lineTo(LANE_WIDTH, top + groundY);
+    ctx.moveTo(0, gy);
+    ctx.lineTo(W, gy);
     ctx.stroke();
-    var half = LANE_WIDTH / 2 / scale;
+    var half = W / 2 / scale;
     ctx.lineWidth = 2;
-    ctx.font = fontPx + "px sans-serif";
+    ctx.fillStyle = P.text;
+    ctx.font = (FONT_PX - 1) + "px sans-serif";
     ctx.textAlign = "center";
     ctx.textBaseline = "top";
     for (var k = Math.floor((x - half) / 0.1); k <= Math.ceil((x + half) / 0.1); k++) {
-      var sx = LANE_WIDTH / 2 + (k * 0.1 - x) * scale;
+      var sx = W / 2 + (k * 0.1 - x) * scale;
       var labelled = ((k % 5) + 5) % 5 === 0;
       ctx.beginPath();
-      ctx.moveTo(sx, top + groundY);
-      ctx.lineTo(sx, top + groundY + (labelled ? 6 : 3));
+      ctx.moveTo(sx, gy);
+      ctx.lineTo(sx, gy + (labelled ? 6 : 3));
       ctx.stroke();
-      if (labelled) {
-        ctx.fillStyle = P.text;
-        ctx.fillText((k * 0.1).toFixed(1) + " m", sx, top + groundY + 7);
-      }
+      if (labelled) { tickLabel(ctx, (k * 0.1).toFixed(1) + " m", sx, labelTop(gy + 7, top), record); }
     }
+  }
+
+  // The terrain's ground under and around a carrier whose centre is at X, drawn with the centre at (cx, cy).
+  function drawTerrain(ctx, top, X, cx, cy, record) {
+    var W = lane.width, scale = lane.scale;
+    var hNow = interp(TERRAIN.X, TERRAIN.h, X);
+    var half = W / 2 / scale + G.body_radius;
+    var gx = TERRAIN.ground_x, gyv = TERRAIN.ground_y;
+    var a = Math.max(0, countUpTo(gx, X - half) - 1), b = Math.min(gx.length, countUpTo(gx, X + half) + 1);
+    var stride = Math.max(1, Math.floor((b - a) / (2 * W)));
+    var sx = function (v) { return cx + (v - X) * scale; };
+    var sy = function (v) { return cy - (v - hNow) * scale; };
+    ctx.beginPath();
+    ctx.moveTo(sx(gx[a]), sy(gyv[a]));
+    for (var k = a + stride; k < b; k += stride) { ctx.lineTo(sx(gx[k]), sy(gyv[k])); }
+    ctx.lineTo(sx(gx[b - 1]), sy(gyv[b - 1]));
+    var line = new Path2D();
+    line.moveTo(sx(gx[a]), sy(gyv[a]));
+    for (k = a + stride; k < b; k += stride) { line.lineTo(sx(gx[k]), sy(gyv[k])); }
+    line.lineTo(sx(gx[b - 1]), sy(gyv[b - 1]));
+    ctx.lineTo(sx(gx[b - 1]), top + lane.height);
+    ctx.lineTo(sx(gx[a]), top + lane.height);
+    ctx.closePath();
+    ctx.fillStyle = P.earth;
+    ctx.fill();
+    ctx.strokeStyle = P.ground;
+    ctx.lineWidth = 3;
+    ctx.stroke(line);
+    ctx.lineWidth = 2;
+    ctx.fillStyle = P.text;
+    ctx.font = (FONT_PX - 1) + "px sans-serif";
+    ctx.textAlign = "center";
+    ctx.textBaseline = "top";
+    for (var t = Math.ceil((X - half) / 0.1); t <= Math.floor((X + half) / 0.1); t++) {
+      var tx = sx(t * 0.1), ty = sy(interp(gx, gyv, t * 0.1));
+      var labelled = ((t % 5) + 5) % 5 === 0;
+      ctx.beginPath();
+      ctx.moveTo(tx, ty);
+      ctx.lineTo(tx, ty + (labelled ? 6 : 3));
+      ctx.stroke();
+      if (labelled) { tickLabel(ctx, "X " + (t * 0.1).toFixed(1) + " m", tx, labelTop(ty + 7, top), record); }
+    }
+    return hNow;
   }
 
   function drawLane(ctx, i, frame) {
     var c = C[i];
     var j = row(i, frame);
-    var top = i * LANE_HEIGHT;
-    var layout = 120 / 400;
-    var scale = PIXELS_PER_METRE * layout * 0.145 / G.body_radius;
-    var groundY = Math.round(LANE_HEIGHT * 0.8);
-    var cx = LANE_WIDTH / 2;
-    var cy = top + groundY - G.body_radius * scale;
+    var over = ended(i, frame);
+    var W = lane.width, H = lane.height, scale = lane.scale;
+    var top = i * H;
+    var cx = W / 2;
+    var cy = top + lane.groundY - G.body_radius * scale;
     var theta = c.theta[j];
     var phi = c.phi[j];
     var passes = c.circulations[j];
-    var fontPx = 12;
+    var labels = [];
 
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(0, top, W, H);
+    ctx.clip();
     ctx.fillStyle = P.sky;
-    ctx.fillRect(0, top, LANE_WIDTH, LANE_HEIGHT);
-    drawGround(ctx, top, c.x[j], scale, groundY, fontPx - 2);
+    ctx.fillRect(0, top, W, H);
+    var hNow = null;
+    if (TERRAIN) { hNow = drawTerrain(ctx, top, c.X[j], cx, cy, labels); } else { drawFlatGround(ctx, top, c.x[j], labels); }
 
     // Carrier, pipe and the spoke turning with theta (clockwise = forward).
     var R = G.body_radius * scale;
@@ -139,8 +354,8 @@
     // The core at its absolute angle phi: offset (-r sin phi, r cos phi) on screen (forward, down).
     var kx = cx - r * Math.sin(phi);
     var ky = cy + r * Math.cos(phi);
-    var lastPass = c.passes.length ? lastPassBefore(c, frame) : null;
-    if (lastPass !== null && (frame - lastPass[0]) * DT < FLASH_SECONDS) {
+    var last = c.passes.length ? countUpTo(c.passFrames, j) : 0;
+    if (!over && last > 0 && (frame - c.passes[last - 1][0]) * DT < FLASH_SECONDS) {
       circle(ctx, kx, ky, G.core_diameter * scale / 2 + 6, null, P.circulation, 2);
     }
     circle(ctx, kx, ky, Math.max(3, G.core_diameter * scale / 2), passes > 0 ? P.circulation : P.swing);
@@ -148,16 +363,18 @@
     // Label, torque gauge, and the readout on the right.
     ctx.textAlign = "left";
     ctx.textBaseline = "top";
-    ctx.font = "bold " + fontPx + "px sans-serif";
+    ctx.font = "bold " + FONT_PX + "px sans-serif";
     ctx.fillStyle = c.color;
     ctx.fillRect(10, top + 8, 10, 10);
     ctx.fillStyle = P.text;
     ctx.fillText(c.name, 26, top + 7);
-    ctx.font = fontPx + "px sans-serif";
+    ctx.font = FONT_PX + "px sans-serif";
     var torque = c.torque_mNm[j];
-    ctx.fillText("motor torque " + (torque >= 0 ? "+" : "") + torque.toFixed(3) + " mN\u00b7m", 10, top + 25);
-    var frac = Math.max(-1, Math.min(1, torque / data.max_torque_mNm));
-    var gw = 120, gx = 10, gy = top + 42, gh = 7;
+    var torqueText = over ? "motor off (episode over)" :
+      "motor torque " + (torque >= 0 ? "+" : "") + torque.toFixed(3) + " mN\u00b7m";
+    ctx.fillText(torqueText, 10, top + 24);
+    var frac = over ? 0 : Math.max(-1, Math.min(1, torque / data.max_torque_mNm));
+    var gw = 120, gx = 10, gy = top + 41, gh = 7;
     ctx.fillStyle = P.gauge;
     ctx.fillRect(gx, gy, gw, gh);
     ctx.fillStyle = frac >= 0 ? P.positive : P.negative;
@@ -166,41 +383,66 @@
     ctx.fillRect(gx + gw / 2, gy - 2, 1, gh + 4);
 
     ctx.textAlign = "right";
-    var lines = ["t = " + (frame * DT).toFixed(2) + " s", "x = " + c.x[j].toFixed(3) + " m",
-      (passes > 0 ? "circulating, " + passes + (passes > 1 ? " passes" : " pass") : "swinging")];
-    for (var k = 0; k < lines.length; k++) {
-      ctx.fillText(lines[k], LANE_WIDTH - 10, top + 7 + 16 * k);
-    }
+    var lines = ["t = " + (j * DT).toFixed(2) + " s", "x = " + c.x[j].toFixed(4) + " m",
+      (over ? "ended" : passes > 0 ? "circulating, " + passes + (passes > 1 ? " passes" : " pass") : "swinging")];
+    if (TERRAIN) { lines.push("X = " + c.X[j].toFixed(3) + " m, h = " + (hNow >= 0 ? "+" : "") + hNow.toFixed(3) + " m"); }
+    var block = 0;
+    for (var k = 0; k < lines.length; k++) { block = Math.max(block, ctx.measureText(lines[k]).width); }
+    ctx.fillStyle = "rgba(246, 248, 252, 0.85)"; // the texts stay readable over a ground that rises behind them
+    ctx.fillRect(W - 14 - block, top + 5, block + 8, 15 * lines.length + 2);
+    ctx.fillStyle = P.text;
+    for (k = 0; k < lines.length; k++) { ctx.fillText(lines[k], W - 10, top + 7 + 15 * k); }
 
-    // The race track: everyone's distance on one scale, this lane's robot in its colour.
-    var ty = top + LANE_HEIGHT - 5;
+    // The race track: everyone's distance on one scale, this lane's robot in its colour, filled from x = 0.
+    var ty = top + H - 5;
+    var column = function (x) { return Math.max(0, Math.min(1, (x - data.track_start) / trackSpan)) * (W - 6); };
+    var mine = column(c.x[j]), zero = column(0);
     ctx.fillStyle = P.gauge;
-    ctx.fillRect(0, ty, LANE_WIDTH, 4);
-    var column = function (x) { return Math.max(0, Math.min(1, x / trackLength)) * (LANE_WIDTH - 6); };
+    ctx.fillRect(0, ty, W, 4);
     ctx.fillStyle = c.color;
-    ctx.fillRect(0, ty, column(c.x[j]), 4);
+    ctx.fillRect(Math.min(zero, mine), ty, Math.abs(mine - zero), 4);
+    if (data.track_start < 0) {
+      ctx.fillStyle = P.text;
+      ctx.fillRect(zero, ty - 2, 1, 6);
+    }
     ctx.fillStyle = P.ground;
     for (var o = 0; o < C.length; o++) {
       if (o !== i) { ctx.fillRect(column(C[o].x[row(o, frame)]), ty, 2, 4); }
     }
     ctx.fillStyle = c.color;
-    ctx.fillRect(column(c.x[j]), ty - 3, 6, 7);
+    ctx.fillRect(mine, ty - 3, 6, 7);
+
+    // An episode that has ended: greyed, frozen at its last instant, and saying so.
+    if (over) {
+      ctx.fillStyle = "rgba(255, 255, 255, 0.6)";
+      ctx.fillRect(0, top, W, H);
+      ctx.font = "bold " + FONT_PX + "px sans-serif";
+      ctx.textAlign = "center";
+      ctx.textBaseline = "middle";
+      var text = endText(c);
+      var w = ctx.measureText(text).width + 12;
+      var my = top + lane.groundY - G.body_radius * scale;
+      ctx.fillStyle = P.sky;
+      ctx.fillRect(cx - w / 2, my - 10, w, 20);
+      ctx.strokeStyle = P.ground;
+      ctx.lineWidth = 1;
+      ctx.strokeRect(cx - w / 2, my - 10, w, 20);
+      ctx.fillStyle = P.text;
+      ctx.fillText(text, cx, my);
+      lines.push(text);
+    }
     if (i > 0) {
       ctx.fillStyle = "#787878";
-      ctx.fillRect(0, top, LANE_WIDTH, 2);
+      ctx.fillRect(0, top, W, 2);
     }
+    ctx.restore();
+    inspect.lanes[i] = { lines: [c.name, torqueText].concat(lines), labels: labels, ended: over,
+      centre: [cx, cy - top], X: TERRAIN ? c.X[j] : null, h: hNow };
   }
 
-  function lastPassBefore(c, frame) {
-    var found = null;
-    for (var k = 0; k < c.passes.length && c.passes[k][0] <= frame; k++) { found = c.passes[k]; }
-    return found;
-  }
+  // -- the plots: static lines drawn once per size, a cursor and dots on top -------------------
 
-  // -- the plots: static lines drawn once, a cursor and dots on top ---------------------------
-
-  var T_END = (N - 1) * DT;
-  var MARGIN = { left: 56, right: 12, top: 10, bottom: 24 };
+  var MARGIN = { left: 56, right: 14, top: 10, bottom: 24 };
 
   function niceTicks(lo, hi, count) {
     var span = hi - lo;
@@ -210,74 +452,133 @@
       if (span / (candidates[k] * step) <= count) { step *= candidates[k]; break; }
     }
     var ticks = [];
-    for (var v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * span; v += step) { ticks.push(Math.abs(v) < 1e-12 ? 0 : v); }
-    return ticks;
+    for (var n = Math.ceil(lo / step - 1e-9); n * step <= hi + 1e-9 * span; n++) {
+      var v = n * step;
+      ticks.push(Math.abs(v) < 1e-12 * Math.max(1, span) ? 0 : v);
+    }
+    return { values: ticks, step: step };
   }
 
-  function makePlot(canvas, series, range, options) {
-    var width = LANE_WIDTH, height = PLOT_HEIGHT;
-    var ctx = setupCanvas(canvas, width, height);
-    var plot = { canvas: canvas, ctx: ctx, series: series, lo: range[0], hi: range[1], options: options || {} };
-    plot.px = function (t) { return MARGIN.left + t / T_END * (width - MARGIN.left - MARGIN.right); };
-    plot.py = function (v) { return height - MARGIN.bottom - (v - plot.lo) / (plot.hi - plot.lo) * (height - MARGIN.top - MARGIN.bottom); };
+  // The range of every value of every series (no spread of arguments: any length).
+  function extent(series) {
+    var lo = Infinity, hi = -Infinity;
+    series.forEach(function (values) {
+      for (var k = 0; k < values.length; k++) {
+        if (values[k] < lo) { lo = values[k]; }
+        if (values[k] > hi) { hi = values[k]; }
+      }
+    });
+    return [lo, hi];
+  }
+
+  // One series as a path: every point, or, with more points than 3 per pixel, each pixel column's first,
+  // lowest, highest and last value (the plotted shape stays the same; the readouts use every value).
+  function tracePath(b, plot, values, options) {
+    var n = values.length, columns = plot.right - plot.left;
+    b.beginPath();
+    if (n > 3 * columns) {
+      var perColumn = (N - 1) / columns, prevLast = null;
+      for (var c = 0; c <= columns; c++) {
+        var a = Math.round(c * perColumn), e = Math.min(n, Math.round((c + 1) * perColumn));
+        if (a >= n) { break; }
+        e = Math.max(e, a + 1);
+        var lo = values[a], hi = values[a];
+        for (var k = a; k < e; k++) { if (values[k] < lo) { lo = values[k]; } if (values[k] > hi) { hi = values[k]; } }
+        var x = plot.left + c;
+        var first = values[a], last = values[e - 1];
+        var broken = prevLast === null || (options.wraps && Math.abs(first - prevLast) > Math.PI);
+        if (broken) { b.moveTo(x, plot.py(first)); } else { b.lineTo(x, plot.py(first)); }
+        b.lineTo(x, plot.py(lo));
+        b.lineTo(x, plot.py(hi));
+        b.lineTo(x + 0.5, plot.py(last));
+        prevLast = last;
+      }
+      return;
+    }
+    for (var j = 0; j < n; j++) {
+      var t = j * DT;
+      if (options.steps && j > 0) { b.lineTo(plot.px(t - DT), plot.py(values[j])); } // T_m[j] is held over step j
+      var wrapped = options.wraps && j > 0 && Math.abs(values[j] - values[j - 1]) > Math.PI;
+      if (j === 0 || wrapped) { b.moveTo(plot.px(t), plot.py(values[j])); } else { b.lineTo(plot.px(t), plot.py(values[j])); }
+    }
+  }
+
+  function makePlot(name, canvas, series, range, options) {
+    options = options || {};
+    var box = setupCanvas(canvas, PLOT_HEIGHT);
+    var width = box.width, height = box.height;
+    var plot = { name: name, canvas: canvas, ctx: box.ctx, series: series, lo: range[0], hi: range[1], width: width,
+      left: MARGIN.left, right: Math.max(MARGIN.left + 10, width - MARGIN.right), labels: [] };
+    plot.px = function (t) { return plot.left + t / T_END * (plot.right - plot.left); };
+    plot.py = function (v) {
+      return height - MARGIN.bottom - (v - plot.lo) / (plot.hi - plot.lo) * (height - MARGIN.top - MARGIN.bottom);
+    };
     var background = document.createElement("canvas");
-    var ratio = window.devicePixelRatio || 1;
     background.width = canvas.width;
     background.height = canvas.height;
     var b = background.getContext("2d");
-    b.setTransform(ratio, 0, 0, ratio, 0, 0);
+    b.setTransform(box.ratio, 0, 0, box.ratio, 0, 0);
     b.fillStyle = "#ffffff";
     b.fillRect(0, 0, width, height);
-    if (plot.options.bands) {
+    if (options.bands) {
       b.fillStyle = "#ebebeb";
-      plot.options.bands.forEach(function (band) {
-        b.fillRect(MARGIN.left, plot.py(band[1]), width - MARGIN.left - MARGIN.right, plot.py(band[0]) - plot.py(band[1]));
+      options.bands.forEach(function (band) {
+        b.fillRect(plot.left, plot.py(band[1]), plot.right - plot.left, plot.py(band[0]) - plot.py(band[1]));
       });
     }
-    b.font = "11px sans-serif";
+    b.font = (FONT_PX - 1) + "px sans-serif";
     b.fillStyle = "#333333";
     b.strokeStyle = "#dddddd";
     b.lineWidth = 1;
     b.textAlign = "right";
     b.textBaseline = "middle";
-    (plot.options.yticks || niceTicks(plot.lo, plot.hi, 4)).forEach(function (tick) {
-      var v = tick.length ? tick[0] : tick;
-      var label = tick.length ? tick[1] : String(Math.round(v * 1000) / 1000);
+    var yticks = options.yticks;
+    if (!yticks) {
+      var ny = niceTicks(plot.lo, plot.hi, 4), dy = decimalsOf(ny.step);
+      yticks = ny.values.map(function (v) { return [v, v.toFixed(dy)]; });
+    }
+    yticks.forEach(function (tick) {
       b.beginPath();
-      b.moveTo(MARGIN.left, plot.py(v));
-      b.lineTo(width - MARGIN.right, plot.py(v));
+      b.moveTo(plot.left, plot.py(tick[0]));
+      b.lineTo(plot.right, plot.py(tick[0]));
       b.stroke();
-      b.fillText(label, MARGIN.left - 5, plot.py(v));
+      b.fillText(tick[1], plot.left - 5, plot.py(tick[0]));
     });
-    b.textAlign = "center";
     b.textBaseline = "top";
-    niceTicks(0, T_END, 8).forEach(function (t) {
+    var nt = niceTicks(0, T_END, Math.max(2, Math.floor((plot.right - plot.left) / 80)));
+    var dt = decimalsOf(nt.step);
+    nt.values.forEach(function (t) {
+      var x = plot.px(t), text = t.toFixed(dt) + " s", w = b.measureText(text).width;
       b.beginPath();
-      b.moveTo(plot.px(t), MARGIN.top);
-      b.lineTo(plot.px(t), height - MARGIN.bottom);
+      b.moveTo(x, MARGIN.top);
+      b.lineTo(x, height - MARGIN.bottom);
       b.stroke();
-      b.fillText(t.toFixed(1) + " s", plot.px(t), height - MARGIN.bottom + 5);
+      var left = Math.max(0, Math.min(width - w, x - w / 2)); // the last label ends inside the plot
+      b.textAlign = "left";
+      b.fillText(text, left, height - MARGIN.bottom + 5);
+      plot.labels.push({ text: text, left: left, right: left + w });
     });
     series.forEach(function (values, i) {
       b.strokeStyle = C[i].color;
       b.lineWidth = 1.5;
-      b.beginPath();
-      var pen = false;
-      for (var k = 0; k < values.length; k++) {
-        var t = k * DT;
-        if (plot.options.steps && k > 0) {
-          b.lineTo(plot.px(t - DT), plot.py(values[k]));  // T_m[k] is held over the step that ends at k
-        }
-        var broken = plot.options.wraps && k > 0 && Math.abs(values[k] - values[k - 1]) > Math.PI;
-        if (!pen || broken) { b.moveTo(plot.px(t), plot.py(values[k])); pen = true; } else { b.lineTo(plot.px(t), plot.py(values[k])); }
-      }
+      tracePath(b, plot, values, options);
       b.stroke();
-      if (plot.options.passes) {
+      if (options.passes) {
         b.fillStyle = C[i].color;
         C[i].passes.forEach(function (p) { b.fillRect(plot.px(p[0] * DT) - 1, MARGIN.top, 2, 7); });
       }
+      if (C[i].end) { // a cross where the episode ended early
+        var ex = plot.px(C[i].end.frame * DT), ey = plot.py(values[C[i].end.frame]);
+        b.strokeStyle = C[i].color;
+        b.lineWidth = 2;
+        b.beginPath();
+        b.moveTo(ex - 5, ey - 5); b.lineTo(ex + 5, ey + 5);
+        b.moveTo(ex - 5, ey + 5); b.lineTo(ex + 5, ey - 5);
+        b.stroke();
+      }
     });
     plot.background = background;
+    inspect.plots[name] = { width: width, height: height, labels: plot.labels, ratio: box.ratio };
     return plot;
   }
 
@@ -295,25 +596,44 @@
     ctx.lineTo(x, PLOT_HEIGHT - MARGIN.bottom);
     ctx.stroke();
     plot.series.forEach(function (values, i) {
-      var j = Math.min(frame, values.length - 1);
-      circle(ctx, plot.px(j * DT), plot.py(values[j]), 3.5, C[i].color, "#ffffff", 1);
+      var j = row(i, frame);
+      circle(ctx, plot.px(j * DT), plot.py(values[j]), 3.5, ended(i, frame) ? "#9a9a9a" : C[i].color, "#ffffff", 1);
     });
   }
 
+  C.forEach(function (c) { c.passFrames = c.passes.map(function (p) { return p[0]; }); });
   var wrapped = C.map(function (c) { return c.phi.map(wrap); });
-  var xs = [].concat.apply([], C.map(function (c) { return c.x; }));
-  var xLo = Math.min(0, Math.min.apply(null, xs));
-  var xHi = Math.max.apply(null, xs);
+  var xRange = extent(C.map(function (c) { return c.x; }));
+  var xLo = Math.min(0, xRange[0]), xHi = Math.max(xRange[1], xLo + 0.1);
   var pad = 0.05 * Math.max(xHi - xLo, 0.1);
   var torqueMax = data.max_torque_mNm;
-  var plots = [
-    makePlot(el.plots.x, C.map(function (c) { return c.x; }), [xLo - pad, xHi + pad]),
-    makePlot(el.plots.phi, wrapped, [-Math.PI, Math.PI], {
-      wraps: true, passes: true, bands: [[Math.PI / 2, Math.PI], [-Math.PI, -Math.PI / 2]],
-      yticks: [[-Math.PI, "\u2212\u03c0"], [-Math.PI / 2, "\u2212\u03c0/2"], [0, "0"], [Math.PI / 2, "\u03c0/2"], [Math.PI, "\u03c0"]]
-    }),
-    makePlot(el.plots.torque, C.map(function (c) { return c.torque_mNm; }), [-1.08 * torqueMax, 1.08 * torqueMax], { steps: true })
-  ];
+  var plots = [];
+
+  function buildPlots() {
+    plots = [
+      makePlot("x", el.plots.x, C.map(function (c) { return c.x; }), [xLo - pad, xHi + pad]),
+      makePlot("phi", el.plots.phi, wrapped, [-Math.PI, Math.PI], {
+        wraps: true, passes: true, bands: [[Math.PI / 2, Math.PI], [-Math.PI, -Math.PI / 2]],
+        yticks: [[-Math.PI, "\u2212\u03c0"], [-Math.PI / 2, "\u2212\u03c0/2"], [0, "0"], [Math.PI / 2, "\u03c0/2"],
+          [Math.PI, "\u03c0"]]
+      }),
+      makePlot("torque", el.plots.torque, C.map(function (c) { return c.torque_mNm; }),
+        [-1.08 * torqueMax, 1.08 * torqueMax], { steps: true })
+    ];
+  }
+
+  var laneCtx = null;
+
+  function layout() {
+    var width = Math.max(1, el.lanes.clientWidth);
+    var height = width < 600 ? 160 : 130; // narrow lanes are taller: their texts need the room
+    var box = setupCanvas(el.lanes, height * C.length);
+    laneCtx = box.ctx;
+    lane = { width: box.width, height: height, groundY: Math.round(0.8 * height), ratio: box.ratio,
+      scale: SCALE_AT_PAPER_RADIUS * 0.145 / G.body_radius };
+    inspect.layout = lane;
+    buildPlots();
+  }
 
   // -- the readout and the list of passes ------------------------------------------------
 
@@ -327,7 +647,7 @@
     name.appendChild(swatch);
     name.appendChild(document.createTextNode(c.name));
     tr.appendChild(name);
-    var out = {};
+    var out = { row: tr };
     ["x", "phi", "torque", "pattern", "passes"].forEach(function (key) {
       var td = document.createElement("td");
       td.className = key;
@@ -341,22 +661,28 @@
   var allPasses = [];
   C.forEach(function (c, i) { c.passes.forEach(function (p) { allPasses.push({ frame: p[0], count: p[1], controller: i }); }); });
   allPasses.sort(function (a, b) { return a.frame - b.frame || a.controller - b.controller; });
-  var shownEvents = -1;
+  var passFrames = allPasses.map(function (e) { return e.frame; });
+  var shownEvents = null;
 
   function updateEvents(frame) {
-    var visible = 0;
-    while (visible < allPasses.length && allPasses[visible].frame <= frame) { visible++; }
-    if (visible !== shownEvents || visible > 0) {
-      el.events.textContent = "";
-      for (var k = 0; k < visible; k++) {
-        var e = allPasses[k];
-        var li = document.createElement("li");
-        li.textContent = "t = " + (e.frame * DT).toFixed(2) + " s: " + C[e.controller].name + ", pass " + e.count;
-        if ((frame - e.frame) * DT < FLASH_SECONDS) { li.className = "recent"; }
-        el.events.appendChild(li);
-      }
-      shownEvents = visible;
+    var visible = countUpTo(passFrames, frame);
+    var recentFrom = countUpTo(passFrames, frame - FLASH_SECONDS / DT);
+    var key = visible + "/" + recentFrom;
+    if (key === shownEvents) { return; }
+    shownEvents = key;
+    var first = Math.max(0, visible - EVENTS_SHOWN);
+    el.events.textContent = "";
+    el.events.start = first + 1;
+    for (var k = first; k < visible; k++) {
+      var e = allPasses[k];
+      var li = document.createElement("li");
+      li.textContent = "t = " + (e.frame * DT).toFixed(2) + " s: " + C[e.controller].name + ", pass " + e.count;
+      if (k >= recentFrom) { li.className = "recent"; }
+      el.events.appendChild(li);
     }
+    el.earlier.hidden = first === 0;
+    el.earlier.textContent = first ? first + " earlier pass" + (first > 1 ? "es" : "") + " (the latest " +
+      EVENTS_SHOWN + " are listed)" : "";
     el.noEvents.style.display = visible ? "none" : "";
   }
 
@@ -364,12 +690,15 @@
     C.forEach(function (c, i) {
       var j = row(i, frame);
       var passes = c.circulations[j];
+      var over = ended(i, frame);
       cells[i].x.textContent = c.x[j].toFixed(4);
       cells[i].phi.textContent = wrap(c.phi[j]).toFixed(3);
-      cells[i].torque.textContent = c.torque_mNm[j].toFixed(3);
-      cells[i].pattern.textContent = passes > 0 ? "circulation" : "swing";
-      cells[i].pattern.className = "pattern " + (passes > 0 ? "circulation" : "swing");
+      cells[i].torque.textContent = over ? "\u2013" : c.torque_mNm[j].toFixed(3);
+      var pattern = passes > 0 ? "circulation" : "swing";
+      cells[i].pattern.textContent = over ? endText(c) : pattern;
+      cells[i].pattern.className = "pattern " + (over ? "ended" : pattern);
       cells[i].passes.textContent = String(passes);
+      cells[i].row.className = over ? "ended" : "";
     });
   }
 
@@ -383,7 +712,7 @@
     updateEvents(frame);
     el.scrub.value = String(frame);
     el.clock.textContent = "t = " + (frame * DT).toFixed(2) + " s";
-    document.body.setAttribute("data-frame", String(frame));
+    body.setAttribute("data-frame", String(frame));
   }
 
   function seek(frame) {
@@ -413,14 +742,14 @@
     state.playing = true;
     state.last = null;
     el.play.textContent = "Pause";
-    document.body.setAttribute("data-playing", "true");
+    body.setAttribute("data-playing", "true");
     window.requestAnimationFrame(tick);
   }
 
   function pause() {
     state.playing = false;
     el.play.textContent = "Play";
-    document.body.setAttribute("data-playing", "false");
+    body.setAttribute("data-playing", "false");
   }
 
   function step(by) {
@@ -428,19 +757,22 @@
     seek(state.frame + by);
   }
 
+  el.trackCaption.textContent = "The strip along each lane's bottom is the race: every robot's x on one scale, from " +
+    data.track_start.toFixed(1) + " m at its left end to " + data.track_length.toFixed(1) + " m at its right" +
+    (data.track_start < 0 ? " (a tick marks x = 0)" : "") + "; this lane's robot in its colour." +
+    (C.some(function (c) { return c.end; }) ? " A greyed lane's episode has ended: it stays as it ended." : "");
   el.scrub.max = String(N - 1);
   el.play.addEventListener("click", function () { if (state.playing) { pause(); } else { play(); } });
   el.back.addEventListener("click", function () { step(-1); });
   el.forward.addEventListener("click", function () { step(1); });
   el.speed.addEventListener("change", function () { state.speed = Number(el.speed.value); });
   el.scrub.addEventListener("input", function () { pause(); seek(Number(el.scrub.value)); });
-  plots.forEach(function (plot) {
-    plot.canvas.addEventListener("click", function (event) {
-      var box = plot.canvas.getBoundingClientRect();
-      var x = (event.clientX - box.left) * LANE_WIDTH / box.width;
-      var t = (x - MARGIN.left) / (LANE_WIDTH - MARGIN.left - MARGIN.right) * T_END;
+  Object.keys(el.plots).forEach(function (name, k) {
+    el.plots[name].addEventListener("click", function (event) {
+      var plot = plots[k], box = plot.canvas.getBoundingClientRect();
+      var x = (event.clientX - box.left) * plot.width / box.width;
       pause();
-      seek(t / DT);
+      seek((x - plot.left) / (plot.right - plot.left) * T_END / DT);
     });
   });
   document.addEventListener("keydown", function (event) {
@@ -448,10 +780,21 @@
     if (event.key === " ") { event.preventDefault(); if (state.playing) { pause(); } else { play(); } }
     else if (event.key === "ArrowRight") { event.preventDefault(); step(1); }
     else if (event.key === "ArrowLeft") { event.preventDefault(); step(-1); }
-    else if (event.key === "Home") { step(-N); }
-    else if (event.key === "End") { step(N); }
+    else if (event.key === "Home") { event.preventDefault(); step(-N); }
+    else if (event.key === "End") { event.preventDefault(); step(N); }
+  });
+  var resizing = null;
+  window.addEventListener("resize", function () {
+    window.clearTimeout(resizing);
+    resizing = window.setTimeout(function () { layout(); render(); }, 100);
   });
 
-  seek(0);
-  document.body.setAttribute("data-ready", "true");
+  try {
+    layout();
+    seek(0);
+  } catch (e) {
+    fail("This replay cannot be shown: " + e.message + ".");
+    return;
+  }
+  body.setAttribute("data-ready", "true");
 }());
