@@ -3,6 +3,7 @@
     python docs/make_media.py                 # all of them
     python docs/make_media.py race            # only the race (after shipping a new agent)
     python docs/make_media.py picture envs    # the others
+    python docs/make_media.py replay          # the replay page's screenshots (needs Chromium and Playwright)
 
 * ``picture``: ``docs/figures/fluidroll.png``, FluidRoll-v0 at 0.24 mN·m from rest, at the frame
   where the core is farthest forward;
@@ -11,7 +12,13 @@
   pixels at 12.5 frames per second (real time);
 * ``race``: ``docs/figures/race.gif``, the ``videos/race.gif`` that
   ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
-  --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder.
+  --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder;
+* ``replay``: ``docs/figures/replay/*.png``, screenshots of replay pages in headless Chromium (driven by
+  Playwright; ``FLUIDROLL_CHROMIUM`` names the binary): ``pit.png`` (``pump`` and ``pd`` on
+  FluidRollPit-v0, seed 0, at 6 s: pump escaped at 4.12 s), ``hill.png`` (the same on FluidRollHill-v0, at
+  3 s), ``phone.png`` (FluidRoll-v0's ``const:0.27``, ``const:best`` and ``pd`` at 390 × 844 CSS pixels,
+  device pixel ratio 2, at 2 s) and ``long.png`` (``const:0.27``, ``pd`` and ``zero`` over 45,000 steps,
+  15 minutes, at its last frame).
 
 ``--out FOLDER`` writes into another folder than ``docs/figures``. Every file is written atomically.
 """
@@ -35,7 +42,7 @@ from fluidroll_env.envs.registry import ENV_IDS, TASKS  # noqa: E402
 from fluidroll_env.util.atomic import atomic_save  # noqa: E402
 
 FIGURES = os.path.join(ROOT, "docs", "figures")
-JOBS = ("picture", "envs", "race")
+JOBS = ("picture", "envs", "race", "replay")
 RACE_CONTROLLERS = ["const:0.27", "const:best", "pd", "agents/pretrained/ppo-FluidRoll-v0.zip"]
 
 
@@ -86,6 +93,64 @@ def race(figures: str = FIGURES) -> str:
     return path
 
 
+REPLAY_SHOTS = (
+    # file, env id, controllers, env keywords, frame shown, viewport (CSS pixels), device pixel ratio, full page
+    ("pit.png", "FluidRollPit-v0", ["pump", "pd"], {}, 300, (1000, 900), 1, True),
+    ("hill.png", "FluidRollHill-v0", ["pump", "pd"], {}, 150, (1000, 900), 1, True),
+    ("phone.png", "FluidRoll-v0", ["const:0.27", "const:best", "pd"], {}, 100, (390, 844), 2, False),
+    ("long.png", "FluidRoll-v0", ["const:0.27", "pd", "zero"], {"max_episode_steps": 45_000}, -1, (1000, 900), 1,
+     True),
+)
+"""The replay page's screenshots: what each shows."""
+
+
+def _write_bytes(path: str, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def replay(figures: str = FIGURES) -> list[str]:
+    """Screenshots of replay pages in headless Chromium (`REPLAY_SHOTS`), into ``figures/replay/``."""
+    from playwright.sync_api import sync_playwright
+
+    from fluidroll_env.studies.recording import record_episode
+    from fluidroll_env.studies.replay import write_replay
+
+    chromium = os.environ.get("FLUIDROLL_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+    if not chromium:
+        raise SystemExit("the replay screenshots need Chromium (apt-get install chromium, or set FLUIDROLL_CHROMIUM)")
+    folder = os.path.join(figures, "replay")
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, headless=True, args=["--no-sandbox", "--disable-gpu"])
+        try:
+            for name, env_id, controllers, kwargs, frame, (width, height), ratio, full in REPLAY_SHOTS:
+                print(f"{name}: {env_id}, {' '.join(controllers)} ...", flush=True)
+                recording = record_episode(env_id, controllers, seed=0, env_kwargs=kwargs)
+                page_path = write_replay(recording, os.path.join(tmp, name.replace(".png", ".html")))
+                context = browser.new_context(viewport={"width": width, "height": height}, device_scale_factor=ratio)
+                page = context.new_page()
+                errors = []
+                page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
+                page.goto("file://" + page_path)
+                page.wait_for_selector("body[data-ready]", timeout=60_000)
+                problem = page.get_attribute("body", "data-error")
+                if problem or errors:
+                    raise SystemExit(f"{name}: the page failed: {problem or errors}")
+                shown = recording.num_frames - 1 if frame < 0 else frame
+                page.eval_on_selector("#scrub", "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }",
+                                      shown)
+                shot = page.screenshot(full_page=full)
+                context.close()
+                path = os.path.join(folder, name)
+                atomic_save(lambda tmp_path, shot=shot: _write_bytes(tmp_path, shot), path, suffix=".png")
+                paths.append(path)
+        finally:
+            browser.close()
+    return paths
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="Draw the documentation's pictures.")
     p.add_argument("jobs", nargs="*", metavar="JOB", help=f"what to draw, any of {', '.join(JOBS)} (default: all)")
@@ -94,7 +159,7 @@ def main(argv=None) -> int:
     unknown = [job for job in args.jobs if job not in JOBS]
     if unknown:
         p.error(f"unknown {', '.join(unknown)}; choose from {', '.join(JOBS)}")
-    jobs = {"picture": picture, "envs": envs, "race": race}
+    jobs = {"picture": picture, "envs": envs, "race": race, "replay": replay}
     out = os.path.abspath(args.out)
     os.chdir(ROOT)  # evaluate.py's agent paths are relative to the repository
     for name in args.jobs or JOBS:

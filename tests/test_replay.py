@@ -35,7 +35,7 @@ def wrap(angle: float) -> float:
 
 
 def page_data(text: str) -> dict:
-    match = re.search(r'<script type="application/json" id="replay-data">(.*?)</script>', text, re.S)
+    match = re.search(r'<script type="application/json" id="replay-data"[^>]*>(.*?)</script>', text, re.S)
     return json.loads(match.group(1))
 
 
@@ -132,7 +132,7 @@ def test_replay_page_in_headless_chromium(recording, tmp_path):
                 return float(page.inner_text(f'#readout tr[data-controller="{row}"] td.{field}'))
 
             # It plays, and at speed 0.1 no faster than a tenth of real time.
-            page.select_option("#speed", "4")
+            page.select_option("#speed", "1")
             page.click("#play")
             page.wait_for_function("Number(document.body.dataset.frame) >= 60", timeout=15_000)
             page.click("#play")

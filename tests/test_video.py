@@ -15,7 +15,7 @@ import pytest
 
 import fluidroll_env  # noqa: F401  (registers the envs)
 from fluidroll_env.control import ConstantTorque, run_episode
-from fluidroll_env.envs.render import PALETTE, Renderer, RobotView
+from fluidroll_env.envs.render import PALETTE, Lane, Renderer, RobotView
 from fluidroll_env.studies.evaluation import evaluate
 from fluidroll_env.studies.recording import Recording
 
@@ -158,5 +158,74 @@ def test_an_episode_that_ends_early_holds_its_last_picture():
     frames = list(race_frames(recording, (320, 100)))
     assert len(frames) == 31 and frames[0].shape == (200, 320, 3)
     held, last = recording.view(1, 30), recording.view(1, 10)
-    assert (held.x, held.phi, held.theta) == (last.x, last.phi, last.theta) and held.time == pytest.approx(0.6)
+    assert (held.x, held.phi, held.theta) == (last.x, last.phi, last.theta)
+    assert held.time == last.time == pytest.approx(0.2)  # its clock stops where its episode did
+    assert recording.end(0) is None and recording.end(1) == (10, "episode ended")
+    assert recording.view(1, 9).ended == "" and held.ended == last.ended == "ended at 0.20 s: episode ended"
     assert recording.lanes(30)[0].positions == (float(long["x"][30]), float(short["x"][10]))
+
+    def earth(picture):  # the share of the lane in the ground's own colour, which the grey veil hides
+        return (np.abs(picture.astype(int) - np.array(PALETTE["earth"])).max(axis=2) <= 3).mean()
+
+    assert earth(frames[9][100:]) > 0.05 and earth(frames[30][100:]) < 0.01 and earth(frames[30][:100]) > 0.05
+
+
+class _TextBoxes:
+    """A pygame surface that keeps the rectangle of every picture smaller than itself blitted on it (the texts)."""
+
+    @staticmethod
+    def make(size):
+        import pygame
+
+        class Surface(pygame.Surface):
+            def __init__(self, size):
+                super().__init__(size)
+                self.boxes = []
+
+            def blit(self, source, dest, *args, **kwargs):
+                box = super().blit(source, dest, *args, **kwargs)
+                if source.get_size() != self.get_size():
+                    self.boxes.append(box)
+                return box
+
+        return Surface(size)
+
+
+def pit_terrain():
+    env = gym.make("FluidRollPit-v0")
+    env.reset(seed=0)
+    terrain = env.unwrapped.core.sim.row_terrains[0]
+    env.close()
+    return terrain
+
+
+@pytest.mark.parametrize("size, race", [((360, 240), False), ((480, 120), True), ((640, 160), True)])
+def test_texts_stay_whole_and_clear_of_each_other_and_of_the_track(size, race):
+    """On the pit, wherever the robot is: no text is cut at the picture's edge, none overlaps another (tick labels,
+    the X/h readout), and in a race lane none reaches into the strip along the bottom."""
+    terrain = pit_terrain()
+    renderer = Renderer("rgb_array", 50, *size)
+    width, height = size
+    for X in np.linspace(-1.4, 1.4, 29):
+        renderer.surface = _TextBoxes.make(size)
+        view = RobotView(theta=X / 0.145, phi=0.3, motor_torque=2e-4, time=1.0, x=float(X), terrain=terrain,
+                         horizontal_position=float(X), circulations=3)
+        lane = Lane("pump", (31, 119, 180), (float(X), 0.2), 0, 1.5, -1.5) if race else None
+        renderer.draw_view(view, lane)
+        boxes = renderer.surface.boxes
+        assert len(boxes) >= 5
+        bottom = height - 9 if race else height
+        for k, box in enumerate(boxes):
+            assert box.left >= 0 and box.right <= width and box.top >= 0 and box.bottom <= bottom, (X, box)
+            assert not any(box.colliderect(other) for other in boxes[k + 1:]), (X, box, boxes)
+
+
+def test_the_race_strip_shows_a_robot_that_rolled_backwards():
+    """A lane's marker sits where its x puts it on a track from −1.5 m to 1.5 m, left of x = 0 when x < 0."""
+    renderer = Renderer("rgb_array", 50, 480, 120)
+    colour = (31, 119, 180)
+    for x in (-1.0, -0.25, 0.75):
+        picture = renderer.draw_view(RobotView(theta=x / 0.145, phi=0.0, motor_torque=0.0, time=0.0, x=x),
+                                     Lane("a", colour, (x, 0.5), 0, 1.5, -1.5))
+        columns = np.flatnonzero((picture[120 - 8] == np.array(colour)).all(axis=1))
+        assert columns.size and abs(columns.min() - (x + 1.5) / 3.0 * (480 - 6)) <= 1, (x, columns)
