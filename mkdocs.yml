@@ -7,6 +7,9 @@ site_dir: site
 theme:
   name: readthedocs
   navigation_depth: 3
+  highlightjs: false  # code is highlighted at build time (codehilite, Pygments): the site loads nothing from outside
+extra_css:
+  - css/extra.css
 exclude_docs: |
   *.py
   hooks/
@@ -23,6 +26,8 @@ markdown_extensions:
       permalink: true
   - tables
   - admonition
+  - codehilite:
+      guess_lang: false
 plugins:
   - search
   - mkdocstrings:

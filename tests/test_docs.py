@@ -34,10 +34,18 @@ def hook():
     return module
 
 
-def test_site_builds_strictly_with_a_page_per_env_id(tmp_path):
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """The site, built once for the module (``mkdocs build --strict``); the build's result is checked."""
+    folder = tmp_path_factory.mktemp("site")
+    result = build(os.path.join(ROOT, "mkdocs.yml"), str(folder / "site"))
+    return folder, result
+
+
+def test_site_builds_strictly_with_a_page_per_env_id(site):
     """`mkdocs build --strict` passes, and every registered id has its page: the task's docstring, its
-    observation entries, reward terms and animation."""
-    result = build(os.path.join(ROOT, "mkdocs.yml"), str(tmp_path / "site"))
+    observation entries, reward terms and animation, captioned with the controller the animation shows."""
+    tmp_path, result = site
     assert result.returncode == 0, result.stderr[-3000:]
     import gymnasium as gym
 
@@ -50,10 +58,60 @@ def test_site_builds_strictly_with_a_page_per_env_id(tmp_path):
             assert f"<code>{word}</code>" in html or f">{word}<" in html, (env_id, word)
         assert TASKS[kwargs["task"]].__doc__.split("\n")[0].split(":")[0] in html
         assert f'src="../../figures/envs/{env_id}.gif"' in html
+        shown = TASKS[kwargs["task"]].showcase
+        assert f"The <code>{shown}</code> controller on the episode" in html, (env_id, shown)
         env.close()
     index = (tmp_path / "site" / "envs" / "index.html").read_text(encoding="utf-8")
     assert all(f'href="{env_id}/"' in index for env_id in ENV_IDS)
     assert (tmp_path / "site" / "api" / "index.html").read_text(encoding="utf-8").count("doc-heading") > 20
+
+
+def test_the_site_loads_nothing_from_outside_and_highlights_its_code(site):
+    """No page names a script or a stylesheet on another host (no CDN: the site works offline); code blocks are
+    highlighted at build time (Pygments' token classes), styled by the site's own stylesheet."""
+    tmp_path, result = site
+    assert result.returncode == 0, result.stderr[-3000:]
+    pages = [os.path.join(folder, name) for folder, _, names in os.walk(tmp_path / "site") for name in names
+             if name.endswith(".html")]
+    assert len(pages) > 20
+    for path in pages:
+        html = open(path, encoding="utf-8").read()
+        outside = re.findall(r'<(?:script|link)\b[^>]*(?:src|href)="((?:https?:)?//[^"]+)"', html)
+        assert outside == [], (path, outside)
+    see_it = (tmp_path / "site" / "see-it" / "index.html").read_text(encoding="utf-8")
+    assert re.search(r'<div class="codehilite"><pre>.*<span class="kn">from</span>', see_it, re.S)
+    assert 'href="../css/extra.css"' in see_it
+    css = (tmp_path / "site" / "css" / "extra.css").read_text(encoding="utf-8")
+    assert ".codehilite .kn" in css
+
+
+def test_wide_tables_show_every_column(site):
+    """In a browser 1000 px wide, every table of the pages with the widest ones fits its column of the page (its
+    cells wrap), so no right-hand column is hidden past the edge; the pages load nothing but their own files."""
+    from test_replay import CHROMIUM_FLAGS, chromium_or_skip
+
+    chromium = chromium_or_skip()
+    from playwright.sync_api import sync_playwright
+
+    tmp_path, result = site
+    assert result.returncode == 0, result.stderr[-3000:]
+    requests = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_FLAGS)
+        try:
+            page = browser.new_page(viewport={"width": 1000, "height": 800})
+            page.on("request", lambda r: requests.append(r.url))
+            for name in ("see-it", "envs/FluidRollPit-v0"):
+                page.goto(f"file://{tmp_path}/site/{name}/index.html")
+                page.wait_for_load_state("load")
+                widths = page.evaluate("""() => Array.from(document.querySelectorAll('.rst-content table')).map(
+                    t => [t.scrollWidth, t.parentElement.clientWidth])""")
+                assert widths, name
+                for table, room in widths:
+                    assert table <= room + 1, (name, table, room)
+        finally:
+            browser.close()
+    assert requests and all(url.startswith("file://") for url in requests), [u for u in requests if "file:" not in u]
 
 
 def test_broken_internal_links_fail_the_build(tmp_path):

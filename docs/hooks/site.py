@@ -202,8 +202,9 @@ def env_pages(docs_dir: str) -> dict[str, str]:
         gains = ", ".join(f"`{k}={v}`" for k, v in task.baseline_gains.items())
         gif = f"figures/envs/{env_id}.gif"
         if os.path.exists(os.path.join(docs_dir, gif)):
-            picture = (f"![{env_id}: the pd controller on episode env.reset(seed=0)](../{gif})\n\n"
-                       f"*The `pd` controller on the episode `env.reset(seed=0)`, drawn by the environment's "
+            shown = task_cls.showcase  # the controller docs/make_media.py draws for this task
+            picture = (f"![{env_id}: the {shown} controller on episode env.reset(seed=0)](../{gif})\n\n"
+                       f"*The `{shown}` controller on the episode `env.reset(seed=0)`, drawn by the environment's "
                        f"renderer (`python docs/make_media.py envs`).*")
         else:
             picture = f"*No animation of {env_id} yet: `python docs/make_media.py envs` draws it.*"
