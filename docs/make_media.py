@@ -30,6 +30,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -133,8 +134,11 @@ def replay(figures: str = FIGURES) -> list[str]:
                 page = context.new_page()
                 errors = []
                 page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
+                t0 = time.perf_counter()
                 page.goto("file://" + page_path)
                 page.wait_for_selector("body[data-ready]", timeout=60_000)
+                print(f"  {recording.num_frames} frames, page {os.path.getsize(page_path) / 1e6:.2f} MB, drawn "
+                      f"{time.perf_counter() - t0:.1f} s after it was opened", flush=True)
                 problem = page.get_attribute("body", "data-error")
                 if problem or errors:
                     raise SystemExit(f"{name}: the page failed: {problem or errors}")

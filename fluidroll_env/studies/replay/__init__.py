@@ -1,11 +1,15 @@
 """The offline replay page: one self-contained HTML file that plays a recorded episode in any browser.
 
-The page draws every controller's robot on its own lane (as the videos do) with play/pause,
-a speed choice, a scrub bar and frame steps, and plots x(t), φ(t) and T_m(t) with a cursor
-that follows the time; the pattern (swing until the core's first pass over the top,
-circulation after it) and each pass over the top are shown as they happen. It loads nothing:
-the style, the player (``player.js``, plain JavaScript) and the episode data (JSON, schema
-`SCHEMA`) are inlined, so the file opens from disk, offline.
+The page draws every controller's robot on its own lane (as the videos do: on a terrain, over
+its ground) with play/pause, a speed choice, a scrub bar and frame steps, and plots x(t), φ(t)
+and T_m(t) with a cursor that follows the time; the pattern (swing until the core's first pass
+over the top, circulation after it) and each pass over the top are shown as they happen, and an
+episode that ended early is greyed and frozen from its end on. It loads nothing: the style, the
+player (``player.js``, plain JavaScript) and the episode data (JSON, schema `SCHEMA`) are
+inlined, so the file opens from disk, offline. The player checks the data before it draws and
+shows a message naming what is wrong with data it cannot draw; its canvases are sized in CSS
+pixels at the device pixel ratio, so the page fits a phone's screen; plots of long episodes are
+drawn from each pixel column's extremes while the readouts use every value.
 
     python evaluate.py --controllers const:0.27 const:best pd --html --out results/   # results/replay.html
 
