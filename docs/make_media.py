@@ -9,7 +9,7 @@
   where the core is farthest forward;
 * ``envs``: ``docs/figures/envs/<id>.gif`` for every id of the registry, the task's showcase controller
   (``pd`` runs on its estimate for an id that observes its sensors) on ``env.reset(seed=0)``, 360 × 240
-  pixels at 12.5 frames per second (real time);
+  pixels at 12.5 frames per second (real time), and the episode's last frame;
 * ``race``: ``docs/figures/race.gif``, the ``videos/race.gif`` that
   ``python evaluate.py --controllers const:0.27 const:best pd agents/pretrained/ppo-FluidRoll-v0.zip
   --video`` writes (20 episodes, seeds 0–19; the race is episode 0), run into a temporary folder;
@@ -74,7 +74,9 @@ def envs(figures: str = FIGURES) -> list[str]:
     for env_id, kwargs in ENV_IDS.items():
         recording = record_episode(env_id, [TASKS[kwargs["task"]].showcase], seed=0)
         every = 4
-        frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240))) if k % every == 0)
+        last = recording.num_frames - 1  # shown too: an episode that ends early ends marked
+        frames = (f for k, f in enumerate(controller_frames(recording, 0, size=(360, 240)))
+                  if k % every == 0 or k == last)
         path = os.path.join(figures, "envs", f"{env_id}.gif")
         os.makedirs(os.path.dirname(path), exist_ok=True)
         paths.append(write_gif(path, frames, 1.0 / (recording.dt * every), colors=48))

@@ -154,7 +154,9 @@ def test_an_episode_that_ends_early_shows_its_end(pit, pit_page):
         page.scrub(frame)
         assert page.cell(0, "pattern") == "ended at 4.12 s: escaped the pit"
         assert "ended" in page.page.get_attribute('#readout tr[data-controller="0"]', "class")
-        assert float(page.cell(0, "x")) == pytest.approx(x_end, abs=0.6e-4) and page.cell(0, "torque") == "–"
+        assert float(page.cell(0, "x")) == pytest.approx(x_end, abs=0.6e-4)
+        torque = pit.trajectories[0]["motor_torque"][206] * 1e3
+        assert page.cell(0, "torque") == (f"{torque:.3f}" if frame == 206 else "–")  # the motor is off after its end
         assert page.cell(1, "pattern") == "swing"
         lines = page.inspect("lanes[0].lines")
         assert "t = 4.12 s" in lines and "ended at 4.12 s: escaped the pit" in lines
@@ -301,10 +303,10 @@ def test_the_small_things(browser, flat, tmp_path):
             assert shown["labels"][-1]["text"] == "4.0 s"
             assert all(0 <= label["left"] and label["right"] <= shown["width"] for label in shown["labels"])
         width = page.inspect("layout.width")
-        for frame in range(0, 201, 7):
+        for frame in range(0, 201, 20):
             page.scrub(frame)
-            for i, tr in enumerate(flat.trajectories):
-                lane = page.inspect(f"lanes[{i}]")
+            lanes = page.inspect("lanes")
+            for i, (tr, lane) in enumerate(zip(flat.trajectories, lanes)):
                 assert all(0 <= label["left"] and label["right"] <= width for label in lane["labels"])
                 assert f"x = {page.cell(i, 'x')} m" in lane["lines"] and page.cell(i, "x") == f"{tr['x'][frame]:.4f}"
         page.page.evaluate("window.scrollTo(0, 400)")

@@ -160,6 +160,7 @@ def test_an_episode_that_ends_early_holds_its_last_picture():
     held, last = recording.view(1, 30), recording.view(1, 10)
     assert (held.x, held.phi, held.theta) == (last.x, last.phi, last.theta)
     assert held.time == last.time == pytest.approx(0.2)  # its clock stops where its episode did
+    assert last.motor_torque == pytest.approx(short["motor_torque"][10]) and held.motor_torque == 0.0
     assert recording.end(0) is None and recording.end(1) == (10, "episode ended")
     assert recording.view(1, 9).ended == "" and held.ended == last.ended == "ended at 0.20 s: episode ended"
     assert recording.lanes(30)[0].positions == (float(long["x"][30]), float(short["x"][10]))

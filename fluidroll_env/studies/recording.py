@@ -136,12 +136,14 @@ class Recording:
         return min(frame, len(self.trajectories[i]["x"]) - 1)
 
     def view(self, i: int, frame: int) -> RobotView:
-        """Controller ``i``'s robot at ``frame``: from its end on (`end`), frozen at its last instant and marked."""
+        """Controller ``i``'s robot at ``frame``: from its end on (`end`), frozen at its last instant and marked,
+        its motor off after it."""
         tr, j, p = self.trajectories[i], self.frame_index(i, frame), self.params
         end = self.end(i)
         ended = f"ended at {end[0] * self.dt:.2f} s: {end[1]}" if end is not None and frame >= end[0] else ""
         return RobotView(theta=float(tr["theta"][j]), phi=float(tr["theta"][j] + tr["gamma"][j]),
-                         motor_torque=float(tr["motor_torque"][j]), time=float(j * self.dt), x=float(tr["x"][j]),
+                         motor_torque=0.0 if end is not None and frame > end[0] else float(tr["motor_torque"][j]),
+                         time=float(j * self.dt), x=float(tr["x"][j]),
                          circulations=int(tr["circulations"][j]), max_torque=self.max_torque,
                          body_radius=p.body_radius, pipe_radius=p.pipe_radius, core_diameter=p.core_diameter,
                          terrain=self.terrain, horizontal_position=float(tr["horizontal_position"][j])

@@ -5,7 +5,7 @@ its ground) with play/pause, a speed choice, a scrub bar and frame steps, and pl
 and T_m(t) with a cursor that follows the time; the pattern (swing until the core's first pass
 over the top, circulation after it) and each pass over the top are shown as they happen, and an
 episode that ended early is greyed and frozen from its end on. It loads nothing: the style, the
-player (``player.js``, plain JavaScript) and the episode data (JSON, schema `SCHEMA`) are
+player (`SCRIPTS`, plain JavaScript) and the episode data (JSON, schema `SCHEMA`) are
 inlined, so the file opens from disk, offline. The player checks the data before it draws and
 shows a message naming what is wrong with data it cannot draw; its canvases are sized in CSS
 pixels at the device pixel ratio, so the page fits a phone's screen; plots of long episodes are
@@ -34,6 +34,8 @@ __all__ = ["write_replay", "replay_html", "replay_data", "SCHEMA"]
 SCHEMA = "fluidroll-replay/2"
 DIGITS = 6
 """Decimals kept of every recorded value (m, rad, mN·m) in the page."""
+SCRIPTS = ("check.js", "plots.js", "player.js")
+"""The player's scripts, inlined in this order: the data's check, the plots, the player that uses both."""
 TERRAIN_MARGIN = 3.0
 """How far (m) beyond the robots' farthest horizontal positions the page's terrain reaches (a lane shows ±2.3 m)."""
 TERRAIN_STEP = 0.005
@@ -125,7 +127,7 @@ def replay_html(recording: Recording, title: str | None = None) -> str:
                               "step one frame, Home and End jump to the ends; a click on a plot jumps to that time."),
         "SCHEMA": SCHEMA,
         "CSS": folder.joinpath("player.css").read_text(encoding="utf-8"),
-        "SCRIPT": folder.joinpath("player.js").read_text(encoding="utf-8"),
+        "SCRIPT": "\n".join(folder.joinpath(name).read_text(encoding="utf-8") for name in SCRIPTS),
         "DATA": data.replace("<", "\\u003c"),  # nothing in the data can close its <script> element
     }
     template = folder.joinpath("player.html").read_text(encoding="utf-8")

@@ -1,7 +1,8 @@
 // The FluidRoll replay player: draws every controller's robot from the inlined episode data,
 // with play/pause, speed, a scrub bar, frame steps, and x(t), phi(t), T_m(t) plots with a cursor.
 // No network, no libraries: the data is the JSON in <script id="replay-data"> (its schema is the
-// element's data-schema). Data that cannot be drawn is refused with a message naming what is wrong.
+// element's data-schema). Data that cannot be drawn is refused with a message naming what is wrong
+// (check.js checks it); the plots are plots.js's.
 // window.fluidrollReplay exposes what the page drew (lane texts, label boxes, layout) for scripts and tests.
 (function () {
   "use strict";
@@ -12,8 +13,6 @@
   var SCALE_AT_PAPER_RADIUS = 210.0; // pixels per metre of a lane at the paper's R = 0.145 m
   var FLASH_SECONDS = 0.3; // how long a pass over the top stays highlighted
   var EVENTS_SHOWN = 40; // the latest passes listed; earlier ones are counted
-  var PALETTE_KEYS = ["sky", "earth", "ground", "shell", "pipe", "fluid", "swing", "circulation", "text",
-    "positive", "negative", "gauge"];
 
   var body = document.body;
   var problem = document.getElementById("problem");
@@ -32,94 +31,6 @@
     fail("The replay stopped: " + (event.message || "an error in the player") + ".");
   });
 
-  // -- the data, checked before anything is drawn ------------------------------------------
-
-  function check(ok, message) {
-    if (!ok) { throw new Error(message); }
-  }
-
-  function isNumber(v) {
-    return typeof v === "number" && isFinite(v);
-  }
-
-  function isWhole(v) {
-    return isNumber(v) && Math.round(v) === v;
-  }
-
-  function checkSeries(owner, key, values, length, dt, whole) {
-    check(Array.isArray(values), owner + ": '" + key + "' is missing or not a list of numbers");
-    check(length === null || values.length === length,
-      owner + ": '" + key + "' has " + values.length + " values where 'x' has " + length);
-    for (var k = 0; k < values.length; k++) {
-      if (!(whole ? isWhole(values[k]) : isNumber(values[k]))) {
-        throw new Error(owner + ": " + key + "[" + k + "] (t = " + (k * dt).toFixed(2) + " s) is " +
-          JSON.stringify(values[k]) + ", not a " + (whole ? "whole number" : "finite number"));
-      }
-    }
-  }
-
-  function checkData(d, schema) {
-    check(d !== null && typeof d === "object" && !Array.isArray(d), "the episode data is not an object");
-    check(d.schema === schema, "the episode data has schema " + JSON.stringify(d.schema) + "; this player reads " +
-      JSON.stringify(schema));
-    check(isWhole(d.frames) && d.frames >= 1, "'frames' is " + JSON.stringify(d.frames) + ", not a whole number >= 1");
-    check(isNumber(d.dt) && d.dt > 0, "'dt' is " + JSON.stringify(d.dt) + ", not a positive number of seconds");
-    ["max_torque_mNm", "track_length", "track_start"].forEach(function (key) {
-      check(isNumber(d[key]), "'" + key + "' is " + JSON.stringify(d[key]) + ", not a finite number");
-    });
-    check(d.max_torque_mNm > 0, "'max_torque_mNm' must be positive, got " + d.max_torque_mNm);
-    check(d.track_length > d.track_start, "the track ends ('track_start', 'track_length') are out of order");
-    check(d.geometry && typeof d.geometry === "object", "'geometry' is missing");
-    ["body_radius", "pipe_radius", "core_diameter"].forEach(function (key) {
-      check(isNumber(d.geometry[key]) && d.geometry[key] > 0,
-        "geometry '" + key + "' is " + JSON.stringify(d.geometry[key]) + ", not a positive length");
-    });
-    check(d.palette && typeof d.palette === "object", "'palette' is missing");
-    PALETTE_KEYS.forEach(function (key) {
-      check(/^#[0-9a-f]{6}$/i.test(d.palette[key]), "palette colour '" + key + "' is " +
-        JSON.stringify(d.palette[key]) + ", not #rrggbb");
-    });
-    if (d.terrain !== null && d.terrain !== undefined) {
-      var t = d.terrain;
-      check(typeof t === "object" && Array.isArray(t.X) && t.X.length >= 2, "'terrain' needs at least two samples 'X'");
-      ["X", "h", "ground_x", "ground_y"].forEach(function (key) { checkSeries("terrain", key, t[key], t.X.length, 0); });
-      for (var k = 1; k < t.X.length; k++) {
-        check(t.X[k] > t.X[k - 1] && t.ground_x[k] >= t.ground_x[k - 1], "terrain: X[" + k + "] is not increasing");
-      }
-    }
-    check(Array.isArray(d.controllers) && d.controllers.length >= 1, "'controllers' is missing or empty");
-    var longest = 0;
-    d.controllers.forEach(function (c, i) {
-      check(c && typeof c === "object", "controller #" + (i + 1) + " is not an object");
-      var owner = "controller #" + (i + 1) + (typeof c.name === "string" ? " (" + JSON.stringify(c.name) + ")" : "");
-      check(typeof c.name === "string", owner + ": 'name' is not text");
-      check(/^#[0-9a-f]{6}$/i.test(c.color), owner + ": 'color' is " + JSON.stringify(c.color) + ", not #rrggbb");
-      checkSeries(owner, "x", c.x, null, d.dt);
-      var n = c.x.length;
-      check(n >= 1 && n <= d.frames, owner + ": 'x' has " + n + " values; the episode has " + d.frames + " frames");
-      longest = Math.max(longest, n);
-      checkSeries(owner, "theta", c.theta, n, d.dt);
-      checkSeries(owner, "phi", c.phi, n, d.dt);
-      checkSeries(owner, "torque_mNm", c.torque_mNm, n, d.dt);
-      checkSeries(owner, "circulations", c.circulations, n, d.dt, true);
-      if (d.terrain) { checkSeries(owner, "X", c.X, n, d.dt); }
-      check(Array.isArray(c.passes), owner + ": 'passes' is not a list");
-      c.passes.forEach(function (p, k) {
-        check(Array.isArray(p) && p.length === 2 && isWhole(p[0]) && isWhole(p[1]) && p[0] >= 0 && p[0] < n &&
-          (k === 0 || p[0] > c.passes[k - 1][0]), owner + ": passes[" + k + "] is " + JSON.stringify(p) +
-          ", not [frame, count] in order");
-      });
-      if (c.end !== null && c.end !== undefined) {
-        check(typeof c.end === "object" && isWhole(c.end.frame) && c.end.frame >= 0 && c.end.frame < n &&
-          typeof c.end.reason === "string", owner + ": 'end' is " + JSON.stringify(c.end) + ", not {frame, reason}");
-      } else {
-        c.end = null;
-      }
-    });
-    check(longest === d.frames, "'frames' is " + d.frames + " but the longest controller has " + longest);
-    return d;
-  }
-
   var source = document.getElementById("replay-data");
   var data;
   try {
@@ -129,7 +40,7 @@
     } catch (e) {
       throw new Error("the episode data is not valid JSON (" + e.message + "); the file may be truncated or altered");
     }
-    data = checkData(parsed, source.getAttribute("data-schema"));
+    data = fluidrollReplayCheck(parsed, source.getAttribute("data-schema"));
   } catch (e) {
     fail("This replay cannot be shown: " + e.message + ".");
     return;
@@ -370,10 +281,11 @@
     ctx.fillText(c.name, 26, top + 7);
     ctx.font = FONT_PX + "px sans-serif";
     var torque = c.torque_mNm[j];
-    var torqueText = over ? "motor off (episode over)" :
+    var off = over && frame > c.end.frame; // the last step's torque acted until the end instant, none after it
+    var torqueText = off ? "motor off (episode over)" :
       "motor torque " + (torque >= 0 ? "+" : "") + torque.toFixed(3) + " mN\u00b7m";
     ctx.fillText(torqueText, 10, top + 24);
-    var frac = over ? 0 : Math.max(-1, Math.min(1, torque / data.max_torque_mNm));
+    var frac = off ? 0 : Math.max(-1, Math.min(1, torque / data.max_torque_mNm));
     var gw = 120, gx = 10, gy = top + 41, gh = 7;
     ctx.fillStyle = P.gauge;
     ctx.fillRect(gx, gy, gw, gh);
@@ -440,166 +352,11 @@
       centre: [cx, cy - top], X: TERRAIN ? c.X[j] : null, h: hNow };
   }
 
-  // -- the plots: static lines drawn once per size, a cursor and dots on top -------------------
+  // -- the plots (plots.js) -------------------------------------------------------------------
 
-  var MARGIN = { left: 56, right: 14, top: 10, bottom: 24 };
-
-  function niceTicks(lo, hi, count) {
-    var span = hi - lo;
-    var step = Math.pow(10, Math.floor(Math.log10(span / count)));
-    var candidates = [1, 2, 2.5, 5, 10];
-    for (var k = 0; k < candidates.length; k++) {
-      if (span / (candidates[k] * step) <= count) { step *= candidates[k]; break; }
-    }
-    var ticks = [];
-    for (var n = Math.ceil(lo / step - 1e-9); n * step <= hi + 1e-9 * span; n++) {
-      var v = n * step;
-      ticks.push(Math.abs(v) < 1e-12 * Math.max(1, span) ? 0 : v);
-    }
-    return { values: ticks, step: step };
-  }
-
-  // The range of every value of every series (no spread of arguments: any length).
-  function extent(series) {
-    var lo = Infinity, hi = -Infinity;
-    series.forEach(function (values) {
-      for (var k = 0; k < values.length; k++) {
-        if (values[k] < lo) { lo = values[k]; }
-        if (values[k] > hi) { hi = values[k]; }
-      }
-    });
-    return [lo, hi];
-  }
-
-  // One series as a path: every point, or, with more points than 3 per pixel, each pixel column's first,
-  // lowest, highest and last value (the plotted shape stays the same; the readouts use every value).
-  function tracePath(b, plot, values, options) {
-    var n = values.length, columns = plot.right - plot.left;
-    b.beginPath();
-    if (n > 3 * columns) {
-      var perColumn = (N - 1) / columns, prevLast = null;
-      for (var c = 0; c <= columns; c++) {
-        var a = Math.round(c * perColumn), e = Math.min(n, Math.round((c + 1) * perColumn));
-        if (a >= n) { break; }
-        e = Math.max(e, a + 1);
-        var lo = values[a], hi = values[a];
-        for (var k = a; k < e; k++) { if (values[k] < lo) { lo = values[k]; } if (values[k] > hi) { hi = values[k]; } }
-        var x = plot.left + c;
-        var first = values[a], last = values[e - 1];
-        var broken = prevLast === null || (options.wraps && Math.abs(first - prevLast) > Math.PI);
-        if (broken) { b.moveTo(x, plot.py(first)); } else { b.lineTo(x, plot.py(first)); }
-        b.lineTo(x, plot.py(lo));
-        b.lineTo(x, plot.py(hi));
-        b.lineTo(x + 0.5, plot.py(last));
-        prevLast = last;
-      }
-      return;
-    }
-    for (var j = 0; j < n; j++) {
-      var t = j * DT;
-      if (options.steps && j > 0) { b.lineTo(plot.px(t - DT), plot.py(values[j])); } // T_m[j] is held over step j
-      var wrapped = options.wraps && j > 0 && Math.abs(values[j] - values[j - 1]) > Math.PI;
-      if (j === 0 || wrapped) { b.moveTo(plot.px(t), plot.py(values[j])); } else { b.lineTo(plot.px(t), plot.py(values[j])); }
-    }
-  }
-
-  function makePlot(name, canvas, series, range, options) {
-    options = options || {};
-    var box = setupCanvas(canvas, PLOT_HEIGHT);
-    var width = box.width, height = box.height;
-    var plot = { name: name, canvas: canvas, ctx: box.ctx, series: series, lo: range[0], hi: range[1], width: width,
-      left: MARGIN.left, right: Math.max(MARGIN.left + 10, width - MARGIN.right), labels: [] };
-    plot.px = function (t) { return plot.left + t / T_END * (plot.right - plot.left); };
-    plot.py = function (v) {
-      return height - MARGIN.bottom - (v - plot.lo) / (plot.hi - plot.lo) * (height - MARGIN.top - MARGIN.bottom);
-    };
-    var background = document.createElement("canvas");
-    background.width = canvas.width;
-    background.height = canvas.height;
-    var b = background.getContext("2d");
-    b.setTransform(box.ratio, 0, 0, box.ratio, 0, 0);
-    b.fillStyle = "#ffffff";
-    b.fillRect(0, 0, width, height);
-    if (options.bands) {
-      b.fillStyle = "#ebebeb";
-      options.bands.forEach(function (band) {
-        b.fillRect(plot.left, plot.py(band[1]), plot.right - plot.left, plot.py(band[0]) - plot.py(band[1]));
-      });
-    }
-    b.font = (FONT_PX - 1) + "px sans-serif";
-    b.fillStyle = "#333333";
-    b.strokeStyle = "#dddddd";
-    b.lineWidth = 1;
-    b.textAlign = "right";
-    b.textBaseline = "middle";
-    var yticks = options.yticks;
-    if (!yticks) {
-      var ny = niceTicks(plot.lo, plot.hi, 4), dy = decimalsOf(ny.step);
-      yticks = ny.values.map(function (v) { return [v, v.toFixed(dy)]; });
-    }
-    yticks.forEach(function (tick) {
-      b.beginPath();
-      b.moveTo(plot.left, plot.py(tick[0]));
-      b.lineTo(plot.right, plot.py(tick[0]));
-      b.stroke();
-      b.fillText(tick[1], plot.left - 5, plot.py(tick[0]));
-    });
-    b.textBaseline = "top";
-    var nt = niceTicks(0, T_END, Math.max(2, Math.floor((plot.right - plot.left) / 80)));
-    var dt = decimalsOf(nt.step);
-    nt.values.forEach(function (t) {
-      var x = plot.px(t), text = t.toFixed(dt) + " s", w = b.measureText(text).width;
-      b.beginPath();
-      b.moveTo(x, MARGIN.top);
-      b.lineTo(x, height - MARGIN.bottom);
-      b.stroke();
-      var left = Math.max(0, Math.min(width - w, x - w / 2)); // the last label ends inside the plot
-      b.textAlign = "left";
-      b.fillText(text, left, height - MARGIN.bottom + 5);
-      plot.labels.push({ text: text, left: left, right: left + w });
-    });
-    series.forEach(function (values, i) {
-      b.strokeStyle = C[i].color;
-      b.lineWidth = 1.5;
-      tracePath(b, plot, values, options);
-      b.stroke();
-      if (options.passes) {
-        b.fillStyle = C[i].color;
-        C[i].passes.forEach(function (p) { b.fillRect(plot.px(p[0] * DT) - 1, MARGIN.top, 2, 7); });
-      }
-      if (C[i].end) { // a cross where the episode ended early
-        var ex = plot.px(C[i].end.frame * DT), ey = plot.py(values[C[i].end.frame]);
-        b.strokeStyle = C[i].color;
-        b.lineWidth = 2;
-        b.beginPath();
-        b.moveTo(ex - 5, ey - 5); b.lineTo(ex + 5, ey + 5);
-        b.moveTo(ex - 5, ey + 5); b.lineTo(ex + 5, ey - 5);
-        b.stroke();
-      }
-    });
-    plot.background = background;
-    inspect.plots[name] = { width: width, height: height, labels: plot.labels, ratio: box.ratio };
-    return plot;
-  }
-
-  function drawPlot(plot, frame) {
-    var ctx = plot.ctx;
-    ctx.save();
-    ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.drawImage(plot.background, 0, 0);
-    ctx.restore();
-    var x = plot.px(frame * DT);
-    ctx.strokeStyle = "#000000";
-    ctx.lineWidth = 1;
-    ctx.beginPath();
-    ctx.moveTo(x, MARGIN.top);
-    ctx.lineTo(x, PLOT_HEIGHT - MARGIN.bottom);
-    ctx.stroke();
-    plot.series.forEach(function (values, i) {
-      var j = row(i, frame);
-      circle(ctx, plot.px(j * DT), plot.py(values[j]), 3.5, ended(i, frame) ? "#9a9a9a" : C[i].color, "#ffffff", 1);
-    });
-  }
+  var plotting = fluidrollReplayPlots({ C: C, N: N, DT: DT, T_END: T_END, FONT_PX: FONT_PX, PLOT_HEIGHT: PLOT_HEIGHT,
+    setupCanvas: setupCanvas, circle: circle, decimalsOf: decimalsOf, row: row, ended: ended, inspect: inspect });
+  var makePlot = plotting.makePlot, drawPlot = plotting.drawPlot, extent = plotting.extent;
 
   C.forEach(function (c) { c.passFrames = c.passes.map(function (p) { return p[0]; }); });
   var wrapped = C.map(function (c) { return c.phi.map(wrap); });
@@ -693,7 +450,7 @@
       var over = ended(i, frame);
       cells[i].x.textContent = c.x[j].toFixed(4);
       cells[i].phi.textContent = wrap(c.phi[j]).toFixed(3);
-      cells[i].torque.textContent = over ? "\u2013" : c.torque_mNm[j].toFixed(3);
+      cells[i].torque.textContent = over && frame > c.end.frame ? "\u2013" : c.torque_mNm[j].toFixed(3);
       var pattern = passes > 0 ? "circulation" : "swing";
       cells[i].pattern.textContent = over ? endText(c) : pattern;
       cells[i].pattern.className = "pattern " + (over ? "ended" : pattern);
