@@ -15,7 +15,8 @@ The package is layered; each subpackage uses only those listed before it:
 * `fluidroll_env.envs`: tasks and the Gymnasium shells (single, vector, Stable-Baselines3);
 * `fluidroll_env.control`: controllers (feed-forward, PD, trajectory optimisation, trained agents);
 * `fluidroll_env.train`: training, hyper-parameter files and sweeps;
-* `fluidroll_env.studies`: benchmarking and the paper's study.
+* `fluidroll_env.studies`: benchmarking and the paper's study;
+* `fluidroll_env.deploy`: exports of a policy to ONNX and C, and the hardware-in-the-loop harness.
 
 The names below are the public API; `make_sb3_env` and `FluidRollVecEnv` need
 Stable-Baselines3 and are imported when first used.
@@ -55,6 +56,8 @@ MODULE_ALIASES = {
     "fluidroll_env.benchmark": "fluidroll_env.studies.benchmark",
     "fluidroll_env.identify": "fluidroll_env.studies.identify",
     "fluidroll_env.play": "fluidroll_env.envs.play",
+    "fluidroll_env.export": "fluidroll_env.deploy.export",
+    "fluidroll_env.hil": "fluidroll_env.deploy.hil",
     # module paths of the first release
     "fluidroll_env.sb3": "fluidroll_env.envs.sb3",
     "fluidroll_env.tasks": "fluidroll_env.envs.tasks",

@@ -1,6 +1,6 @@
 """The package's shape: layers that import only downwards, no cycles, small modules, settings written once.
 
-The layers, bottom to top: util, physics, envs, control, train, studies; the top-level
+The layers, bottom to top: util, physics, envs, control, train, studies, deploy; the top-level
 ``fluidroll_env/__init__.py`` sits above them all. Every import inside the package (also
 those inside functions and ``TYPE_CHECKING`` blocks) is read from the source with ``ast``.
 """
@@ -16,7 +16,7 @@ import fluidroll_env
 from fluidroll_env import EnvSettings
 
 PACKAGE_DIR = os.path.dirname(fluidroll_env.__file__)
-LAYERS = ("util", "physics", "envs", "control", "train", "studies")
+LAYERS = ("util", "physics", "envs", "control", "train", "studies", "deploy")
 MAX_LINES = 600
 
 

@@ -10,12 +10,14 @@ optimiser on the model itself, and trained Stable-Baselines3 agents.
   the optimum;
 * `agents`: SB3 model files and run folders (`SB3Agent`);
 * `specs`: the spec strings of ``evaluate.py`` (`make_controller`);
+* `exported`: policies exported to ONNX or C (`OnnxPolicy`, `CPolicy`);
 * `external`: controllers written outside the package (`as_controller`, `load_controller`);
 * `rollout`: running a controller through an episode (`run_episode`, `Trajectory`).
 """
 
 from .agents import SB3_ALGOS, SB3Agent, detect_algorithm, resolve_agent
 from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
+from .exported import CPolicy, OnnxPolicy, compile_c
 from .external import PolicyController, as_controller, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
@@ -40,5 +42,5 @@ __all__ = [
     "SB3_ALGOS",
     "best_constant_torque", "episode_starts", "episode_horizon", "rollout_returns", "closed_loop_actions",
     "as_float32_actions", "core_of", "detect_algorithm", "resolve_agent", "run_episode", "Trajectory",
-    "as_controller", "load_controller", "PolicyController",
+    "as_controller", "load_controller", "PolicyController", "OnnxPolicy", "CPolicy", "compile_c",
 ]

@@ -16,6 +16,8 @@
 ``<file>.zip``         a Stable-Baselines3 model, algorithm read from the file (`SB3Agent`)
 ``<algo>:<file.zip>``  the same with the algorithm given
 ``<run folder>``       a run of ``train.py`` (zoo layout): its ``best_model.zip``
+``<file>.onnx``        a policy exported by ``python -m fluidroll_env.export`` to ONNX (`OnnxPolicy`)
+``c:<folder>``         a C export of it, compiled with the system's C compiler (`CPolicy`)
 ``<module>:<name>``    a controller written anywhere: a `Controller` subclass or instance, a factory,
 ``<file>.py:<name>``   or a callable ``policy(obs) -> action`` (`fluidroll_env.control.external`)
 =====================  ===========================================================
@@ -28,6 +30,7 @@ import os
 from ..envs.registry import TASKS
 from .agents import SB3_ALGOS, SB3Agent
 from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
+from .exported import CPolicy, OnnxPolicy
 from .external import is_external_spec, load_controller
 from .optimizer import TrajectoryOptimizer
 from .pd import PDController
@@ -47,7 +50,7 @@ CONTROLLER_KINDS = (
     f"pd[:kp=..,kd=..,{','.join(f'{g}=..' for g in pd_gains())}]", "pd-estimator[:...,particles=..]", "pd-raw[:...]",
     "pump[:lean=..,margin=..,band=..,kp=..,kd=..]",
     "best-plan[:population=..,iterations=..,knots=a/b/..,sigmas=a/b/..,warm_starts=pd/const:best/random/pump/zero]",
-    "optimal (= best-plan)", "<model>.zip", "<algo>:<model>.zip",
+    "optimal (= best-plan)", "<model>.zip", "<algo>:<model>.zip", "<export>.onnx", "c:<export folder>",
     "<run folder>", "<module>:<name>", "<file>.py:<name>",
 )
 """The spec forms `make_controller` accepts."""
@@ -135,6 +138,10 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         ctrl = TrajectoryOptimizer(progress=progress, **opts)
         ctrl.name = spec
         return ctrl
+    if kind == "c" and sep and arg:  # before the <module>:<name> form, which "c:folder" also has
+        return CPolicy(arg, name=spec)
+    if spec.endswith(".onnx"):
+        return OnnxPolicy(spec, name=spec)
     if sep and kind.lower() in SB3_ALGOS and arg:
         return SB3Agent(arg, algo=kind.lower(), name=spec, device=device)
     if is_external_spec(spec):
