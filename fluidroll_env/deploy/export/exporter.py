@@ -165,11 +165,11 @@ def manifest(loaded: LoadedPolicy, formats, files: dict) -> dict:
         "settings": {k: v for k, v in dataclasses.asdict(settings).items()
                      if isinstance(v, (int, float, str, bool)) or v is None},
         "control_period_s": float(base.dt),
-        "observation": {"size": program.obs_size,
-                        "entries": [{"index": i, "name": n, "unit": observation_units(n)} for i, n in enumerate(names)]},
+        "observation": {"size": program.obs_size, "entries": [
+            {"index": i, "name": n, "unit": observation_units(n)} for i, n in enumerate(names)]},
         "action": {"size": 1, "low": -1.0, "high": 1.0, "meaning": meaning, "deterministic": True},
-        "state": {"size": program.state_size, "stored_size": max(program.state_size, 1), "parts": _state_parts(program),
-                  "reset": "all zeros at every episode's start"},
+        "state": {"size": program.state_size, "stored_size": max(program.state_size, 1),
+                  "parts": _state_parts(program), "reset": "all zeros at every episode's start"},
         "interface": {"c": {"header": HEADER, "source": SOURCE, "state_type": "fluidroll_policy_state",
                             "reset": "void fluidroll_policy_reset(fluidroll_policy_state *state)",
                             "step": "float fluidroll_policy_step(fluidroll_policy_state *state, const float obs[N])"},

@@ -187,7 +187,7 @@ class Program:
         """Flash (bytes of weights), RAM (bytes of state and of the two scratch vectors), multiply-accumulates
         and transcendental calls (tanh, exp, atan2) per step."""
         weights = macs = transcendental = 0
-        for op, w_in, w_out in zip(self.ops, self.widths(), self.widths()[1:]):
+        for op, w_out in zip(self.ops, self.widths()[1:]):
             if isinstance(op, Dense):
                 weights += op.weight.size + op.bias.size
                 macs += op.weight.size
@@ -283,7 +283,9 @@ def _lstm_ops(lstm) -> list:
         raise ExportError("a bidirectional or projected LSTM cannot be exported")
     ops = []
     for layer in range(lstm.num_layers):
-        get = lambda n: getattr(lstm, f"{n}_l{layer}").detach().cpu().numpy().astype(np.float64)  # noqa: E731
+        def get(n, layer=layer):
+            return getattr(lstm, f"{n}_l{layer}").detach().cpu().numpy().astype(np.float64)
+
         bias = get("bias_ih") + get("bias_hh") if lstm.bias else np.zeros(4 * lstm.hidden_size)
         ops.append(LSTM(_f32(get("weight_ih")), _f32(get("weight_hh")), _f32(bias)))
     return ops
