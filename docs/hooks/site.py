@@ -34,6 +34,7 @@ NAV = [
     ("Identification", "identify.md"),
     ("Terrain", "terrain.md"),
     ("Prototype", "prototype.md"),
+    ("From policy to robot: export, HIL", "export.md"),
     ("Speed", "speed.md"),
     ("Errors and recovery", "errors.md"),
     ("Development", "development.md"),

@@ -98,6 +98,10 @@ class _ExportedPolicy(Controller):
             raise ValueError(f"exported policy {self.name!r} returned a non-finite action {action!r}")
         return np.array([action], dtype=np.float32)
 
+    def reset_state(self) -> None:
+        """Zero the state, as at an episode's start (`reset` does it too)."""
+        self.state[:] = 0.0
+
     def step(self, obs: np.ndarray) -> float:
         """One step on a float32 observation: updates ``self.state``, returns the action."""
         raise NotImplementedError
@@ -173,6 +177,9 @@ class CPolicy(_ExportedPolicy):
 
     def reset(self, env) -> None:
         super().reset(env)
+        self.reset_state()
+
+    def reset_state(self) -> None:
         self.library.fluidroll_policy_reset(self.state.ctypes.data)
 
     def step(self, obs):

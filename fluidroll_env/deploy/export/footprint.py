@@ -34,22 +34,27 @@ def cortex_m4_estimate(counts: dict, clock_hz: float = M4_CLOCK_HZ) -> float:
     return cycles / clock_hz * 1e6
 
 
-def _time_c(folder: str, calls: int) -> float:
-    """Nanoseconds per ``fluidroll_policy_step`` of the C export in ``folder``, compiled here with -O2."""
+def _time_c(folder: str, seconds: float) -> float:
+    """Nanoseconds per ``fluidroll_policy_step`` of the C export in ``folder``, compiled here with -O2.
+
+    The least of five runs of about ``seconds`` each: the others were slowed by whatever else ran.
+    """
     with tempfile.TemporaryDirectory() as build:
         exe = compile_c([os.path.join(folder, SOURCE), os.path.join(folder, BENCH)], os.path.join(build, "bench"))
-        times = []
-        for _ in range(5):  # the least of five runs: the others were slowed by whatever else ran
+
+        def once(calls: int) -> float:
             done = subprocess.run([exe, str(calls)], capture_output=True, text=True, timeout=120, check=True)
-            times.append(float(done.stdout.strip()))
-    return min(times)
+            return float(done.stdout.strip())
+
+        calls = max(1000, int(seconds * 1e9 / max(once(1000), 1.0)))
+        return min(once(calls) for _ in range(5))
 
 
-def footprint(program, c_folder: str | None, dt: float, calls: int = 200_000) -> dict:
+def footprint(program, c_folder: str | None, dt: float, seconds: float = 0.2) -> dict:
     """The footprint of ``program`` (its C export in ``c_folder`` timed if given) at control period ``dt`` (s)."""
     counts = program.footprint()
     out = dict(counts)
-    out["ns_per_call"] = _time_c(c_folder, calls) if c_folder else None
+    out["ns_per_call"] = _time_c(c_folder, seconds) if c_folder else None
     out["m4_us_estimate"] = cortex_m4_estimate(counts)
     out["m4_share_of_period"] = out["m4_us_estimate"] * 1e-6 / dt
     return out

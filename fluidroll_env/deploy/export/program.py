@@ -314,6 +314,7 @@ def from_sb3(agent, obs_size: int) -> Program:
     action), naming it.
     """
     policy = agent.model.policy
+    policy.set_training_mode(False)  # as predict does: batch norm on its running statistics
     algo = agent.algo
     ops: list = []
     if agent.normalization is not None and getattr(agent.normalization, "norm_obs", True):

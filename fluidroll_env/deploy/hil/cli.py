@@ -103,6 +103,8 @@ def main(argv=None) -> int:
 
         if args.episodes < 1 or args.calibration_steps < 1:
             raise ValueError("--episodes and --calibration-steps must be ≥ 1")
+        if args.deadline is not None and not args.deadline > 0:
+            raise ValueError(f"--deadline must be > 0 s, got {args.deadline}")
         manifest = read_manifest(args.policy)
         if manifest is None:
             raise ValueError(f"{args.policy} holds no manifest.json (python -m fluidroll_env.export writes it)")
@@ -153,8 +155,8 @@ def main(argv=None) -> int:
               f"{result.overruns} answers later than the {env.unwrapped.dt * 1e3:g} ms period")
         print(latency_histogram(result.latencies), end="")
     for e in result.episodes:
-        print(f"episode seed {e['seed']}: {e['steps']} steps in {e.get('wall_seconds', 0.0):.3f} s, distance {e['distance']:.4f} m, return "
-              f"{e['return']:.4f}{'' if e['completed'] else ' (not completed)'}")
+        print(f"episode seed {e['seed']}: {e['steps']} steps in {e.get('wall_seconds', 0.0):.3f} s, distance "
+              f"{e['distance']:.4f} m, return {e['return']:.4f}{'' if e['completed'] else ' (not completed)'}")
     print(f"log: {os.path.join(args.out, 'hil_log.csv')}, summary: {os.path.join(args.out, 'hil.json')}")
     if result.failed:
         print(f"python -m fluidroll_env.hil: FAILED: {result.fault}; the motor command was set to 0", file=sys.stderr)

@@ -107,6 +107,7 @@ def run_hil(env, link, *, episodes: int = 1, seed: int = 0, deadline: float | No
     dt = float(env.unwrapped.dt)
     deadline = 5.0 * dt if deadline is None else float(deadline)
     if not deadline > 0:
+        link.close()
         raise ValueError(f"the deadline must be > 0 s, got {deadline!r}")
     result = HILResult()
     log_file = None

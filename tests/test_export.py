@@ -1,0 +1,264 @@
+"""Exports (ONNX through onnxruntime, C compiled with warnings as errors) act as the original policy does.
+
+The reference is Stable-Baselines3 itself, on its own evaluation wrappers (VecNormalize, then
+VecFrameStack, as in training; ``model.predict(..., deterministic=True)`` with the LSTM state and
+``episode_start``): every observation the original saw in test episodes 0–99 is replayed through
+the export, its state zeroed where an episode starts, and the actions must agree to 1e-5.
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecNormalize
+
+import fluidroll_env  # noqa: F401  (registers the ids)
+from fluidroll_env.control import CPolicy, OnnxPolicy
+from fluidroll_env.deploy.export import ExportError, export_policy, load_policy
+from fluidroll_env.envs.sb3 import make_sb3_env
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PRETRAINED = sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
+TOLERANCE = 1e-5
+
+
+class Tap(VecEnvWrapper):
+    """Keeps the raw observations the env returned, below the normalisation and the frame stack."""
+
+    def reset(self):
+        self.last = self.venv.reset()
+        return self.last
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.last = obs
+        return obs, rewards, dones, infos
+
+
+def sb3_reference(loaded, episodes: int):
+    """Raw observations (T, N, n), SB3's actions (T, N) and the first-episode mask of test episodes 0..N−1."""
+    agent = loaded.controller
+    venv = make_sb3_env(loaded.env_id, num_envs=episodes, seed=0, monitor=False, **loaded.env_kwargs)
+    tap = Tap(venv)
+    wrapped = tap
+    if agent.source["normalization"]:
+        wrapped = VecNormalize.load(agent.source["normalization"], wrapped)
+        wrapped.training = False
+        wrapped.norm_reward = False
+    if agent.n_stack > 1:
+        wrapped = VecFrameStack(wrapped, agent.n_stack)
+    obs = wrapped.reset()
+    steps = loaded.env.spec.max_episode_steps
+    raw, actions, first = [], [], []
+    alive = np.ones(episodes, dtype=bool)
+    state, starts = None, np.ones(episodes, dtype=bool)
+    for _ in range(steps):
+        action, state = agent.model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        raw.append(np.array(tap.last, dtype=np.float32))
+        actions.append(np.asarray(action, dtype=np.float64).reshape(episodes))
+        first.append(alive.copy())
+        obs, _, dones, _ = wrapped.step(action)
+        alive &= ~dones
+        starts = dones
+        if not alive.any():
+            break
+    wrapped.close()
+    return np.array(raw), np.array(actions), np.array(first)
+
+
+def exported_actions(policy, raw: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """The export's actions on each episode's observations, from a zero state (first episodes only)."""
+    steps, episodes = first.shape
+    out = np.full((steps, episodes), np.nan)
+    if isinstance(policy, OnnxPolicy):
+        state = np.zeros((episodes, policy.state_size), dtype=np.float32)
+        for t in range(steps):
+            action, state = policy.run_batch(raw[t], state)
+            out[t] = action
+    else:
+        for i in range(episodes):
+            policy.reset_state()
+            for t in range(steps):
+                if first[t, i]:
+                    out[t, i] = policy.step(np.ascontiguousarray(raw[t, i]))
+    return np.where(first, out, np.nan)
+
+
+def check_exports(spec: str, folder, episodes: tuple, env_id: str | None = None, minimum: int = 0) -> dict:
+    """Export ``spec`` and compare on the first of ``episodes`` (counts of test episodes) giving ``minimum`` obs."""
+    loaded = load_policy(spec, env_id)
+    export_policy(loaded, str(folder), ("onnx", "c"))
+    for count in episodes:
+        raw, reference, first = sb3_reference(loaded, count)
+        if first.sum() >= minimum:
+            break
+    assert first.sum() >= minimum
+    deviation = {}
+    for name, policy in (("onnx", OnnxPolicy(str(folder / "policy.onnx"))), ("c", CPolicy(str(folder)))):
+        got = exported_actions(policy, raw, first)
+        deviation[name] = float(np.nanmax(np.abs(got - reference)[first]))
+    assert max(deviation.values()) <= TOLERANCE, deviation
+    return {"loaded": loaded, "deviation": deviation, "observations": int(first.sum())}
+
+
+@pytest.mark.parametrize("path", PRETRAINED, ids=[os.path.basename(p)[:-4] for p in PRETRAINED])
+def test_every_shipped_agent_exports_to_onnx_and_c_that_act_as_it_does(path, tmp_path):
+    """≥ 10,000 observations of test episodes 0–49 (or 0–99) per agent; recurrent and frame-stacked agents
+    included."""
+    # 50 episodes of 200 steps; where episodes end early (a goal reached), all hundred test episodes
+    check_exports(path, tmp_path, episodes=(50, 100), minimum=10_000)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    with open(path, "rb") as f:
+        assert manifest["source"]["sha256"] == hashlib.sha256(f.read()).hexdigest()
+    recorded = json.loads(open(path[:-4] + ".json").read())
+    assert manifest["env_id"] == recorded["env_id"]
+    assert manifest["observation"]["size"] == len(manifest["observation"]["entries"])
+    assert manifest["control_period_s"] == pytest.approx(0.02)
+    if recorded["algo"] == "ppo_lstm":
+        assert manifest["state"]["size"] == 2 * 64  # h and c of its 64-unit LSTM
+    if "Prototype" in path and recorded["algo"] == "ppo":
+        assert manifest["state"]["size"] == 4 * 9  # four stacked sensor observations
+
+
+def test_the_c_export_uses_nothing_but_math_h_and_no_heap(tmp_path):
+    export_policy(load_policy(PRETRAINED[0]), str(tmp_path), ("c",))
+    source = (tmp_path / "fluidroll_policy.c").read_text()
+    assert re.findall(r"#include\s+(\S+)", source) == ["<math.h>", '"fluidroll_policy.h"']
+    assert not re.search(r"\b(malloc|calloc|realloc|free|double)\b", source)
+    assert "static const float W" in source
+    header = (tmp_path / "fluidroll_policy.h").read_text()
+    assert "void fluidroll_policy_reset(fluidroll_policy_state *state);" in header
+    assert "float fluidroll_policy_step(fluidroll_policy_state *state, const float obs[" in header
+
+
+# --- agent kinds not shipped: built here with random weights (and random statistics) ---------------------------
+
+def _randomise(model, seed: int = 0) -> None:
+    """Random weights, and for batch renormalisation random running statistics (else it folds to the identity)."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for module in model.policy.modules():
+            for name, buffer in module.named_buffers(recurse=False):
+                if name in ("ra_mean", "running_mean"):
+                    buffer.copy_(torch.randn(buffer.shape, generator=g) * 0.5)
+                elif name in ("ra_var", "running_var"):
+                    buffer.copy_(torch.rand(buffer.shape, generator=g) * 2 + 0.2)
+            for p in module.parameters(recurse=False):
+                p.copy_(torch.randn(p.shape, generator=g) * 0.4)
+
+
+def _save(model, folder, name: str, stack: int = 1, normalize: bool = False) -> str:
+    path = str(folder / f"{name}.zip")
+    model.save(path)
+    if normalize:
+        venv = VecNormalize(make_sb3_env("FluidRoll-v0", num_envs=1, seed=0, monitor=False), norm_reward=False)
+        rng = np.random.default_rng(3)
+        venv.obs_rms.mean = rng.normal(0, 0.3, 7)
+        venv.obs_rms.var = rng.uniform(0.2, 3.0, 7)
+        venv.save(str(folder / f"{name}_vecnormalize.pkl"))
+        venv.close()
+    return path
+
+
+def _env(stack: int = 1):
+    venv = make_sb3_env("FluidRoll-v0", num_envs=1, seed=0, monitor=False)
+    return VecFrameStack(venv, stack) if stack > 1 else venv
+
+
+def _build(algo: str):
+    from torch import nn
+
+    small = {"net_arch": [16, 16]}
+    if algo == "td3":
+        from stable_baselines3 import TD3
+        return TD3("MlpPolicy", _env(), policy_kwargs=small, seed=0)
+    if algo == "tqc":
+        from sb3_contrib import TQC
+        return TQC("MlpPolicy", _env(), policy_kwargs={**small, "n_critics": 2}, seed=0)
+    if algo == "crossq":
+        from sb3_contrib import CrossQ
+        return CrossQ("MlpPolicy", _env(), policy_kwargs={"net_arch": {"pi": [16, 16], "qf": [16]}}, seed=0)
+    if algo == "sac":
+        from stable_baselines3 import SAC
+        return SAC("MlpPolicy", _env(), policy_kwargs={**small, "activation_fn": nn.ELU}, seed=0)
+    if algo == "a2c":
+        from stable_baselines3 import A2C
+        return A2C("MlpPolicy", _env(3), policy_kwargs={**small, "activation_fn": nn.LeakyReLU}, seed=0)
+    if algo == "ppo_lstm":
+        from sb3_contrib import RecurrentPPO
+        return RecurrentPPO("MlpLstmPolicy", _env(2), seed=0, n_steps=16, batch_size=16,
+                            policy_kwargs={"lstm_hidden_size": 8, "n_lstm_layers": 2, "net_arch": [8]})
+    raise AssertionError(algo)
+
+
+@pytest.mark.parametrize("algo, stack, normalize", [
+    ("td3", 1, False), ("tqc", 1, True), ("crossq", 1, False), ("sac", 1, True), ("a2c", 3, False),
+    ("ppo_lstm", 2, True),
+])
+def test_every_agent_kind_exports(algo, stack, normalize, tmp_path):
+    """TD3, TQC, CrossQ (batch renormalisation folded), SAC (ELU), A2C (LeakyReLU, 3 frames), RecurrentPPO
+    (2 layers, 2 frames), with VecNormalize statistics folded in where ``normalize``."""
+    model = _build(algo)
+    model.policy.set_training_mode(False)
+    _randomise(model)
+    path = _save(model, tmp_path, f"{algo}-agent", stack, normalize)
+    result = check_exports(f"{algo}:{path}", tmp_path / "export", episodes=(10,), env_id="FluidRoll-v0",
+                           minimum=2000)
+    agent = result["loaded"].controller
+    assert agent.n_stack == stack
+    assert (agent.normalization is not None) == normalize
+    if algo == "crossq":
+        assert any(type(m).__name__.startswith("BatchRenorm") for m in model.policy.actor.modules())
+    spread = np.ptp(sb3_reference(result["loaded"], 4)[1])
+    assert spread > 1e-3, "the random policy should act differently on different observations"
+
+
+def test_an_agent_kind_without_an_export_is_refused_by_name(tmp_path):
+    from sb3_contrib import ARS
+    from stable_baselines3 import PPO
+    from torch import nn
+
+    ars = _save(ARS("LinearPolicy", _env(), seed=0), tmp_path, "ars-agent")
+    with pytest.raises(ExportError, match="ars agents cannot be exported; exportable: ppo"):
+        load_policy(f"ars:{ars}", "FluidRoll-v0")
+    gelu = _save(PPO("MlpPolicy", _env(), policy_kwargs={"activation_fn": nn.GELU}, seed=0), tmp_path, "gelu")
+    with pytest.raises(ExportError, match="a GELU layer cannot be exported"):
+        load_policy(gelu, "FluidRoll-v0")
+    with pytest.raises(ExportError, match="no record of the env it was trained on"):
+        load_policy(gelu)
+
+
+# --- the classical baseline ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("spec, env_id", [("pd", "FluidRoll-v0"), ("pd-raw", "FluidRollPrototype-v0"),
+                                          ("pd:kp=3,target=-1.5", "FluidRoll-v0")])
+def test_the_pd_laws_export_and_act_as_the_controller_does(spec, env_id, tmp_path):
+    from fluidroll_env.deploy.export import record
+
+    loaded = load_policy(spec, env_id)
+    export_policy(loaded, str(tmp_path), ("onnx", "c"))
+    episodes = record(loaded.env, loaded.controller, 2000)
+    for policy in (OnnxPolicy(str(tmp_path / "policy.onnx")), CPolicy(str(tmp_path))):
+        for e in episodes:
+            loaded.env.reset(seed=e.seed)
+            policy.reset(loaded.env)
+            got = np.array([policy.step(np.ascontiguousarray(o)) for o in e.observations])
+            assert np.max(np.abs(got - e.actions)) <= TOLERANCE, (type(policy).__name__, e.seed)
+        assert np.ptp(np.concatenate([e.actions for e in episodes])) > 0.5
+
+
+def test_pd_on_the_particle_filter_and_a_task_with_an_outer_loop_are_refused():
+    with pytest.raises(ExportError, match="particle filter.*200 particles.*pd-raw"):
+        load_policy("pd", "FluidRollPrototype-v0")
+    with pytest.raises(ExportError, match="speed task.*not exported"):
+        load_policy("pd", "FluidRollSpeed-v0")
+    with pytest.raises(ExportError, match="only trained agents and the pd laws"):
+        load_policy("const:0.2")
