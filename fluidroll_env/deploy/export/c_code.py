@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
 from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Stack
 
 __all__ = ["HEADER", "SOURCE", "MAIN", "BENCH", "c_sources", "c_float"]
@@ -67,7 +68,8 @@ def _pd(op: PDLaw) -> str:
     lines = ["    {\n"]
     if op.source == "state":
         lines.append("        float phi = atan2f(x[0], x[1]);\n"
-                     "        float phi_dot = 10.0f * x[2] + 10.0f * x[3];\n")
+                     f"        float phi_dot = {c_float(THETA_DOT_SCALE)} * x[2] + "
+                     f"{c_float(GAMMA_DOT_SCALE)} * x[3];\n")
         rod = "x[5]"
     else:
         lines.append("        float tilt = atan2f(x[1], x[2]);\n"
@@ -78,7 +80,7 @@ def _pd(op: PDLaw) -> str:
                      f"{c_float(op.dt)};\n"
                      f"        state->s[{o}] = 1.0f;\n"
                      f"        state->s[{o + 1}] = hall;\n"
-                     "        float phi_dot = 10.0f * x[0] + rate;\n")
+                     f"        float phi_dot = {c_float(THETA_DOT_SCALE)} * x[0] + rate;\n")
         rod = "x[6]"
     lines.append(f"        float torque = {c_float(op.kp)} * (phi - ({c_float(op.target)})) + "
                  f"{c_float(op.kd)} * phi_dot;\n")
@@ -86,7 +88,8 @@ def _pd(op: PDLaw) -> str:
         lines.append(f"        x[0] = fminf(fmaxf(torque / {c_float(op.max_torque)}, -1.0f), 1.0f);\n")
     else:
         stall, no_load = op.motor
-        lines.append(f"        float speed = 6.28318531f * fabsf({rod} * 0.25f) / {c_float(op.screw_lead)};\n"
+        lines.append(f"        float speed = 6.28318531f * fabsf({rod} * {c_float(ROD_VELOCITY_SCALE)}) / "
+                     f"{c_float(op.screw_lead)};\n"
                      f"        float voltage = fminf(fabsf(torque) / {c_float(stall)} + speed / "
                      f"{c_float(no_load)}, 1.0f);\n"
                      "        x[0] = torque < 0.0f ? -voltage : voltage;\n")

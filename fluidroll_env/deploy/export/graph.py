@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 
+from ...physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
 from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Stack
 
 __all__ = ["PolicyModule", "write_onnx", "write_torchscript", "ONNX_OPSET"]
@@ -115,7 +116,7 @@ def _pd(torch, op: PDLaw, obs, state):
     part = None
     if op.source == "state":
         phi = torch.atan2(obs[:, 0:1], obs[:, 1:2])
-        phi_dot = obs[:, 2:3] * 10.0 + obs[:, 3:4] * 10.0
+        phi_dot = obs[:, 2:3] * THETA_DOT_SCALE + obs[:, 3:4] * GAMMA_DOT_SCALE
     else:
         tilt = torch.atan2(obs[:, 1:2], obs[:, 2:3])
         hall = torch.atan2(obs[:, 3:4], obs[:, 4:5])
@@ -126,7 +127,7 @@ def _pd(torch, op: PDLaw, obs, state):
         step = hall - last
         wrapped = step - 2.0 * math.pi * torch.floor((step + math.pi) / (2.0 * math.pi))
         rate = torch.where(has_last > 0.5, wrapped / op.dt, torch.zeros_like(hall))
-        phi_dot = obs[:, 0:1] * 10.0 + rate
+        phi_dot = obs[:, 0:1] * THETA_DOT_SCALE + rate
         part = torch.cat([torch.ones_like(hall), hall], dim=1)
     torque = op.kp * (phi - op.target) + op.kd * phi_dot
     if op.motor is None:
@@ -134,7 +135,7 @@ def _pd(torch, op: PDLaw, obs, state):
     else:
         stall, no_load = op.motor
         rod_rate = obs[:, 6:7] if op.source == "raw" else obs[:, 5:6]
-        speed = 2.0 * math.pi * torch.abs(rod_rate * 0.25) / op.screw_lead
+        speed = 2.0 * math.pi * torch.abs(rod_rate * ROD_VELOCITY_SCALE) / op.screw_lead
         voltage = torch.clamp(torch.abs(torque) / stall + speed / no_load, max=1.0)
         action = torch.where(torque < 0, -voltage, voltage)
     return action, part

@@ -106,7 +106,8 @@ class Affine:
 class PDLaw:
     """The ``pd`` law (`fluidroll_env.control.PDController`) on the state observation or the raw sensors.
 
-    ``source`` "state": φ = atan2(obs₀, obs₁), φ̇ = 10 (obs₂ + obs₃). ``source`` "raw": φ = tilt + Hall
+    ``source`` "state": φ = atan2(obs₀, obs₁), φ̇ = 10 rad/s · (obs₂ + obs₃) (the observation's scales).
+    ``source`` "raw": φ = tilt + Hall
     angle from their sines and cosines, φ̇ = gyro + the Hall angle's change over the last step (0 at the
     first step; state slice [has last, last Hall angle]). T = kp (φ − target) + kd φ̇ (N·m); the action
     is clip(T / max_torque, −1, 1), or with a DC motor (``motor`` = (stall torque N·m, no-load speed
