@@ -99,7 +99,7 @@ def _pd(op: PDLaw) -> str:
 
 def _source(program: Program, header_comment: str) -> str:
     widths = program.widths()
-    width = max(widths)
+    width = program.scratch_width()
     consts, body = [], []
     uses_wrap = False
     for k, (op, n_in, n_out) in enumerate(zip(program.ops, widths, widths[1:])):
@@ -146,7 +146,6 @@ def _source(program: Program, header_comment: str) -> str:
                 f"    }}\n"
                 f"    for (int i = 0; i < {2 * h}; ++i) state->s[{o} + i] = y[i];\n"
                 "    t = x; x = y; y = t;\n")
-            width = max(width, 2 * h)
         elif isinstance(op, Clip):
             consts += [_array(f"CLIP{k}_LOW", op.low), _array(f"CLIP{k}_HIGH", op.high)]
             body.append(f"    /* {k}: clip */\n"

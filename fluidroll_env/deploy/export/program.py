@@ -174,6 +174,10 @@ class Program:
             raise ExportError(f"the policy ends with {width[-1]} values; FluidRoll takes one action")
         return width
 
+    def scratch_width(self) -> int:
+        """Floats in each of the two scratch vectors of a step (an LSTM keeps its new h and c there)."""
+        return max([*self.widths(), *(2 * op.hidden for op in self.ops if isinstance(op, LSTM))])
+
     def digest(self) -> str:
         """SHA-256 of the program's ops and weights: two exports of one policy carry the same digest."""
         h = hashlib.sha256()
@@ -209,7 +213,7 @@ class Program:
                 macs += 6
                 transcendental += 2 if op.source == "raw" else 1
         return {"weights_bytes": 4 * weights, "state_bytes": 4 * self.state_size,
-                "scratch_bytes": 4 * 2 * max(self.widths()), "macs": int(macs),
+                "scratch_bytes": 4 * 2 * self.scratch_width(), "macs": int(macs),
                 "transcendental": int(transcendental)}
 
 
