@@ -16,6 +16,7 @@ import re
 
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecNormalize
 
 import fluidroll_env  # noqa: F401  (registers the ids)
@@ -23,6 +24,7 @@ from fluidroll_env.control import CPolicy, OnnxPolicy
 from fluidroll_env.deploy.export import ExportError, export_policy, load_policy
 from fluidroll_env.envs.sb3 import make_sb3_env
 
+torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms a batch against 2 ms here)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PRETRAINED = sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
 TOLERANCE = 1e-5

@@ -14,12 +14,14 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
 import fluidroll_env  # noqa: F401
 from fluidroll_env.control import make_controller
 from fluidroll_env.deploy.export import export_policy, load_policy
 from fluidroll_env.studies.evaluation import evaluate
 
+torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms a batch against 2 ms here)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 AGENTS = [p for p in sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
           if json.load(open(p[:-4] + ".json"))["env_id"] in ("FluidRoll-v0", "FluidRollPrototype-v0")]

@@ -247,7 +247,8 @@ class SB3Agent(Controller):
                 with open(self.source["normalization"], "rb") as f:
                     self.normalization = pickle.load(f)  # a VecNormalize without its env, as SB3 saves it
                 self.normalization.training = False
-                self.normalization.normalize_obs(np.zeros(self.model.observation_space.shape, dtype=np.float32))
+                # the statistics of one env observation: under a frame stack they are not the model's shape
+                self.normalization.normalize_obs(np.zeros(np.shape(self.normalization.obs_rms.mean), dtype=np.float32))
             except Exception as exc:
                 raise ValueError(f"normalisation statistics {self.source['normalization']} cannot be loaded "
                                  f"(truncated or foreign?): {type(exc).__name__}: {exc}") from None
@@ -274,6 +275,9 @@ class SB3Agent(Controller):
             self.n_stack = have[0] // want.shape[0]
         else:
             raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want.shape}")
+        if self.normalization is not None and np.shape(self.normalization.obs_rms.mean) != want.shape:
+            raise ValueError(f"agent {self.name!r} normalises observations of shape "
+                             f"{np.shape(self.normalization.obs_rms.mean)}, the env gives {want.shape}")
         if self.model.action_space.shape != env.action_space.shape:
             raise ValueError(f"agent {self.name!r} acts with shape {self.model.action_space.shape}, "
                              f"the env takes {env.action_space.shape}")

@@ -52,6 +52,8 @@ def _name(loaded) -> str:
 
 def run(args) -> list[tuple[str, dict]]:
     """Export every spec of ``args``; returns ``(name, manifest)`` pairs."""
+    import torch
+
     from ...control import CPolicy, OnnxPolicy
     from ...studies.evaluation import parse_env_kwargs
     from ...train.hyperparams import with_params_file
@@ -61,6 +63,7 @@ def run(args) -> list[tuple[str, dict]]:
     from .footprint import footprint, footprint_table
     from .program import ExportError
 
+    torch.set_num_threads(1)  # small networks: threads cost more than they give
     if args.check < 0 or not args.tolerance > 0:
         raise ExportError("--check must be ≥ 0 and --tolerance > 0")
     env_kwargs = with_params_file(parse_env_kwargs(args.env_kwargs), args.params_file)
