@@ -92,9 +92,7 @@ def _calibrate(link, env, steps: int, deadline: float, start_timeout: float) -> 
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        import gymnasium as gym
-
-        import fluidroll_env  # noqa: F401  (registers the ids)
+        import gymnasium as gym  # the ids are registered: importing this module imported fluidroll_env
 
         from ...control.exported import compile_c, read_manifest
         from ...studies.evaluation import parse_env_kwargs
