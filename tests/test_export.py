@@ -128,6 +128,23 @@ def test_every_shipped_agent_exports_to_onnx_and_c_that_act_as_it_does(path, tmp
         assert manifest["state"]["size"] == 4 * 9  # four stacked sensor observations
 
 
+@pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
+def test_the_torchscript_export_acts_as_the_recurrent_agent_does(tmp_path):
+    path = next(p for p in PRETRAINED if "ppo_lstm" in p)
+    loaded = load_policy(path)
+    export_policy(loaded, str(tmp_path), ("torchscript",))
+    module = torch.jit.load(str(tmp_path / "policy.pt"))
+    raw, reference, first = sb3_reference(loaded, 5)
+    state = torch.zeros(5, loaded.program.state_size)
+    got = []
+    with torch.no_grad():
+        for t in range(len(raw)):
+            action, state = module(torch.as_tensor(raw[t]), state)
+            got.append(action[:, 0].numpy())
+    assert np.max(np.abs(np.array(got) - reference)[first]) <= TOLERANCE
+    assert not (tmp_path / "policy.onnx").exists()
+
+
 def test_the_c_export_uses_nothing_but_math_h_and_no_heap(tmp_path):
     export_policy(load_policy(PRETRAINED[0]), str(tmp_path), ("c",))
     source = (tmp_path / "fluidroll_policy.c").read_text()
