@@ -19,6 +19,7 @@ import datetime
 import hashlib
 import json
 import os
+import tempfile
 
 import gymnasium as gym
 
@@ -205,8 +206,6 @@ def export_policy(loaded: LoadedPolicy, out: str, formats=FORMATS) -> dict:
                    f"python -m fluidroll_env.export; manifest.json says what each input is.")
         for name, text in c_sources(program, comment, float(loaded.env.unwrapped.dt)).items():
             write_text(os.path.join(out, name), text)
-        import tempfile
-
         with tempfile.TemporaryDirectory() as build:
             compile_c([os.path.join(out, SOURCE), os.path.join(out, MAIN)], os.path.join(build, "policy"))
         files["c"] = [HEADER, SOURCE]
