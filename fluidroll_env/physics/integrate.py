@@ -46,12 +46,12 @@ from .dynamics import (
     as_batch,
     body_derivatives_at,
     contact_force_under,
-    level_derivatives_at,
     normal_force,
     pressure_at_core,
     terrain_rows,
 )
 from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .level import pipe_sector, rk4_level_ideal, rk4_level_substep
 from .rod import ROD_IDEAL, dc_pressure, dc_rod_grid, ideal_rod, rod_pressure
 from .settings import IntegratorSettings
 from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms, slope_terms_near
@@ -79,12 +79,6 @@ def stroke_reversal_time(rod_position, rod_velocity, stroke, accel, stroke_lengt
     if denom <= 0.0:
         return math.inf
     return 2.0 * dist / denom
-
-
-@njit(**KERNEL_OPTIONS)
-def _sector(phi):
-    """Index of the pipe revolution the core is in; it changes when the core passes the top."""
-    return math.floor((phi + math.pi) / (2.0 * math.pi))
 
 
 @njit(**KERNEL_OPTIONS)
@@ -142,56 +136,6 @@ def rk4_body_substep(th, thd, ga, gad, x, h, pa, fa, pm, fm, pb, fb, drive, p, t
 
 
 @njit(**KERNEL_OPTIONS)
-def rk4_level_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p):
-    """`rk4_body_substep` on level ground (α = α' = 0), operation for operation: the new (θ, θ̇, γ, γ̇).
-
-    Small enough for the compiler to inline into the segment's loop: the flat plane's hot path.
-    """
-    a1, b1, _, _ = level_derivatives_at(th, thd, ga, gad, pa, fa, drive, p)
-    th2 = th + 0.5 * h * thd
-    thd2 = thd + 0.5 * h * a1
-    ga2 = ga + 0.5 * h * gad
-    gad2 = gad + 0.5 * h * b1
-    a2, b2, _, _ = level_derivatives_at(th2, thd2, ga2, gad2, pm, fm, drive, p)
-    th3 = th + 0.5 * h * thd2
-    thd3 = thd + 0.5 * h * a2
-    ga3 = ga + 0.5 * h * gad2
-    gad3 = gad + 0.5 * h * b2
-    a3, b3, _, _ = level_derivatives_at(th3, thd3, ga3, gad3, pm, fm, drive, p)
-    th4 = th + h * thd3
-    thd4 = thd + h * a3
-    ga4 = ga + h * gad3
-    gad4 = gad + h * b3
-    a4, b4, _, _ = level_derivatives_at(th4, thd4, ga4, gad4, pb, fb, drive, p)
-    th = th + h / 6.0 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
-    ga = ga + h / 6.0 * (gad + 2.0 * gad2 + 2.0 * gad3 + gad4)
-    thd = thd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    gad = gad + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    return th, thd, ga, gad
-
-
-@njit(**KERNEL_OPTIONS)
-def _rk4_level_ideal(th, thd, ga, gad, v0, dv, torque, drive, stroke, n, h, p):
-    """`rk4_segment`'s hot path: the ideal source on the level plane, ``n`` substeps of ``h`` s.
-
-    Returns the new (θ, θ̇, γ, γ̇) and the top passes.
-    """
-    sector = _sector(th + ga)
-    passes = 0
-    pa, fa = pressure_at_core(torque, v0, stroke, p)
-    for k in range(n):
-        t0 = k * h
-        pm, fm = pressure_at_core(torque, v0 + dv * (t0 + 0.5 * h), stroke, p)
-        pb, fb = pressure_at_core(torque, v0 + dv * (t0 + h), stroke, p)
-        th, thd, ga, gad = rk4_level_substep(th, thd, ga, gad, h, pa, fa, pm, fm, pb, fb, drive, p)
-        pa, fa = pb, fb
-        new_sector = _sector(th + ga)
-        passes += abs(new_sector - sector)
-        sector = new_sector
-    return th, thd, ga, gad, passes
-
-
-@njit(**KERNEL_OPTIONS)
 def rk4_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, h_max, p, terrain, check):
     """Integrate the body state (θ, θ̇, γ, γ̇) and X over ``duration`` (s) with RK4, the rod moving as ``rod``.
 
@@ -211,10 +155,10 @@ def rk4_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, h_max, p, ter
     level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
     ideal = rod[0] == ROD_IDEAL
     if level and ideal and not check:
-        th_new, thd, ga, gad, passes = _rk4_level_ideal(th, thd, ga, gad, rod[1], rod[2], rod[3], drive, stroke, n, h,
+        th_new, thd, ga, gad, passes = rk4_level_ideal(th, thd, ga, gad, rod[1], rod[2], rod[3], drive, stroke, n, h,
                                                         p)
         return th_new, thd, ga, gad, x + p[P_BODY_RADIUS] * (th_new - th), passes, 0.0, math.inf
-    sector = _sector(th + ga)
+    sector = pipe_sector(th + ga)
     passes = 0
     energy = 0.0
     lowest = math.inf
@@ -251,7 +195,7 @@ def rk4_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, h_max, p, ter
                                                                  drive, p, terrain, level, check, knot)
             lowest = min(lowest, normal)
         pa, fa, ea = pb, fb, eb
-        new_sector = _sector(th + ga)
+        new_sector = pipe_sector(th + ga)
         passes += abs(new_sector - sector)
         sector = new_sector
     if level:  # X' = R θ̇: RK4 moves X by exactly R times what it moves θ
@@ -341,7 +285,7 @@ def dopri5_segment(y, rod, drive, stroke, duration, rtol, atol, p, terrain, chec
     h = min(100.0 * h, h1, duration)
 
     t = 0.0
-    sector = _sector(y[0] + y[2])
+    sector = pipe_sector(y[0] + y[2])
     passes = 0
     energy = 0.0
     normal = math.inf
@@ -378,7 +322,7 @@ def dopri5_segment(y, rod, drive, stroke, duration, rtol, atol, p, terrain, chec
                 y[i] = ynew[i]
                 k[0, i] = k[6, i]  # first same as last
             lowest = min(lowest, normal)  # stage 7 was evaluated at the new state
-            new_sector = _sector(y[0] + y[2])
+            new_sector = pipe_sector(y[0] + y[2])
             passes += abs(new_sector - sector)
             sector = new_sector
             factor = 5.0 if en == 0.0 else min(5.0, 0.9 * en ** -0.2)
@@ -477,7 +421,7 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal
         seg = t_rev if reverses else remaining
         if seg > 0.0 and fast:  # the hot path, without the general segment's dispatch
             n = max(1, int(math.ceil(seg / h_max - 1e-9)))
-            th_new, thd, ga, gad, k = _rk4_level_ideal(th, thd, ga, gad, v, s * accel, torque, torque, s, n,
+            th_new, thd, ga, gad, k = rk4_level_ideal(th, thd, ga, gad, v, s * accel, torque, torque, s, n,
                                                        seg / n, p)
             x = x + p[P_BODY_RADIUS] * (th_new - th)
             th = th_new

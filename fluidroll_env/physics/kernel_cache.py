@@ -17,7 +17,7 @@ import os
 
 KERNEL_SOURCES = ("kernel_parameters.py", "terrain.py", "dynamics.py", "rod.py", "integrate.py", "simulator.py",
                   "observation.py", "hardware.py", "sensors.py", "motor.py", "hardware_state.py",
-                  "diagnostics.py")
+                  "diagnostics.py", "level.py")
 """The files that define compiled kernels or the constants they read, in this folder."""
 STAMP_NAME = "kernels.sha256"
 
