@@ -1,101 +1,126 @@
-"""Are the identification's standard errors honest? Coverage of the true values over noisy repetitions.
+"""Are the identification's standard errors honest on robots and data it was not tuned on? Coverage of the
+true values over random robots, excitations, channel sets and noise levels.
 
-    python benchmarks/identify_coverage.py                      # 20 repetitions, noise levels given
-    python benchmarks/identify_coverage.py --repetitions 100 --estimate-sigma
+    python benchmarks/identify_coverage.py --fits 200 --out identify-coverage.jsonl   # docs/identify.md
+    python benchmarks/identify_coverage.py --fits 10                                  # a quick look
 
-The robot of docs/identify.md's example (Table I with 20 % more drag, 10 % less screw
-efficiency, the injection port 1 cm up, a rod 10 % heavier) runs three 4 s runs from rest
-under three torque profiles (constant 0.30 mN·m, a ramp 0.15 → 0.35 mN·m, a square wave
-between 0.35 and 0.20 mN·m), sampled at 100 Hz. Each repetition adds fresh white noise to θ
-(σ 5 mrad) and the rod position (σ 50 µm), seeded 10000 + i, and fits the four parameters from
-Table I. Printed: for each parameter, the fraction of fits whose true value lies within ±1 and
-±2 standard errors (68 % and 95 % if the errors are honest), the mean and spread of
-z = (estimate − truth) / SE, the mean standard error against the estimates' own spread; then the
-fit times. ``--estimate-sigma`` leaves the noise levels out of the fit, which then estimates them
-from its residuals.
+Each fit i (seed 20000 + i: never the benchmark's test seeds 0-99) draws
+
+* a robot: 1 to 4 of the fittable parameters `POOL` (never two that the equations see only through a
+  combination), each moved 10-20 % up or down from Table I (the injection port 5-15 mm up or down), the
+  others at Table I;
+* 2 or 3 runs of 3 or 4 s at 50, 100 or 200 Hz, each under a random torque profile within the motor's
+  limit: steps, sign switches, chirps (0.2 to 3 Hz) or ramps through zero;
+* 1 to 3 measured channels (at least one of the carrier or the core) with white noise of a random level,
+  given to the fit (three fits in four) or estimated by it;
+
+then fits the moved parameters from Table I with `identify`. A fit counts when it describes the data and
+every standard error is reliable; the true value's distance z = (estimate − truth) / SE is recorded per
+parameter. Printed: per parameter and overall, the fraction of |z| ≤ 1 and ≤ 2 (68.3 % and 95.4 % if the
+errors are honest, with a Wilson 95 % interval), the fits flagged (data-unidentifiable or not describing
+the data), and whether any fit ended with χ²/dof > 1.5 unflagged. ``--out`` appends one JSON line per fit
+as it ends, and a rerun with the same file continues where it stopped.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
-import platform
 import sys
 import time
 
 import numpy as np
 
 from fluidroll_env import FluidRollParams
+from fluidroll_env.physics.settings import EnvSettings
 from fluidroll_env.studies.identify import Run, identify, simulate
+from fluidroll_env.studies.identify.structure import structural_groups
 
-TRUTH = FluidRollParams(drag_coefficient=0.96, screw_efficiency=0.864, injection_line_height=0.01, rod_mass=0.22)
-FITTED = ("drag_coefficient", "screw_efficiency", "injection_line_height", "rod_mass")
-NOISE = {"theta": 0.005, "rod_position": 5e-5}
-SEED = 10_000  # noise seeds 10000 + i: never the benchmark's test seeds 0-99
-
-
-def clean_runs(rate_hz: float = 100.0, duration: float = 4.0) -> tuple[np.ndarray, dict, dict]:
-    """The time stamps, the torque profiles and the noise-free θ and rod position of the three runs."""
-    t = np.round(np.arange(int(duration * rate_hz) + 1) / rate_hz, 9)
-    profiles = {"constant": np.full(t.shape, 0.30e-3), "ramp": 0.15e-3 + 0.20e-3 * t / duration,
-                "square": np.where(np.floor(t / 0.5) % 2 == 0, 0.35e-3, 0.20e-3)}
-    clean = {}
-    for name, torque in profiles.items():
-        states = simulate(TRUTH, t, torque)
-        clean[name] = {"theta": states[:, 0], "rod_position": states[:, 4]}
-    return t, profiles, clean
+POOL = ("drag_coefficient", "bend_loss_coefficient", "screw_efficiency", "rod_mass", "rod_friction",
+        "injection_line_height", "body_inertia", "body_mass", "core_mass", "expansion_loss_coefficient")
+"""The parameters a random robot moves and its fit estimates."""
+NOISE_RANGE = {"theta": (0.002, 0.02), "theta_dot": (0.01, 0.1), "gamma": (0.002, 0.02), "phi": (0.002, 0.02),
+               "rod_position": (2e-5, 2e-4)}
+"""Log-uniform ranges of the noise levels (rad, rad/s, m)."""
+BODY_CHANNELS = ("theta", "theta_dot", "gamma", "phi")
+SEED = 20_000
+LIMIT = EnvSettings().max_torque
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repetitions", type=int, default=20, help="noisy repetitions (fits)")
-    p.add_argument("--estimate-sigma", action="store_true", help="do not give the noise levels to the fit")
-    args = p.parse_args(argv)
+def torque_profile(kind: str, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A torque profile (N·m) of the kind ``kind`` at the time stamps ``t`` (s), within the motor's limit."""
+    high = rng.uniform(0.5, 1.0) * LIMIT
+    if kind == "steps":
+        levels = rng.uniform(0.2, 1.0, 8) * high
+        return levels[np.minimum((t / rng.uniform(0.4, 1.0)).astype(int), 7)]
+    if kind == "switches":
+        period = rng.uniform(0.3, 1.2)
+        return np.where(np.floor(t / period) % 2 == 0, high, -rng.uniform(0.5, 1.0) * high)
+    if kind == "chirp":
+        f0, f1 = rng.uniform(0.2, 0.8), rng.uniform(1.0, 3.0)
+        phase = 2 * math.pi * (f0 * t + 0.5 * (f1 - f0) * t * t / t[-1])
+        return high * np.sin(phase + rng.uniform(0, 2 * math.pi))
+    return high * (2.0 * t / t[-1] - 1.0) * rng.choice([-1.0, 1.0])  # a ramp through zero
 
-    t, profiles, clean = clean_runs()
-    truth = np.array([getattr(TRUTH, n) for n in FITTED])
-    estimates, errors, seconds, failures = [], [], [], 0
-    identify([Run(k, t, profiles[k], clean[k]) for k in profiles], FITTED[:1])  # compile and warm up
-    for i in range(args.repetitions):
-        rng = np.random.default_rng(SEED + i)
-        runs = []
-        for name, torque in profiles.items():
-            measured = {c: v + rng.normal(0.0, NOISE[c], v.size) for c, v in clean[name].items()}
-            sigma = {} if args.estimate_sigma else {c: np.full(t.size, NOISE[c]) for c in measured}
-            runs.append(Run(name, t, torque, measured, sigma))
-        t0 = time.perf_counter()
-        result = identify(runs, FITTED)
-        seconds.append(time.perf_counter() - t0)
-        if any(se is None for se in result.standard_error) or not result.success:
-            failures += 1
-            continue
-        estimates.append(result.estimate)
-        errors.append(np.array(result.standard_error, dtype=float))
-        z = (result.estimate - truth) / errors[-1]
-        print(f"fit {i + 1:3d}: {seconds[-1]:5.2f} s, {result.nfev:3d} evaluations, z = "
-              + " ".join(f"{v:+5.2f}" for v in z), flush=True)
-    est, se = np.array(estimates), np.array(errors)
-    z = (est - truth) / se
-    n = len(est)
-    print()
-    levels = "estimated by the fit" if args.estimate_sigma else "given"
-    print(f"{n} fits of {args.repetitions} with standard errors ({failures} without); noise levels {levels}; "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
-    print(f"{'parameter':<24} {'truth':>8} {'within 1 SE':>12} {'within 2 SE':>12} {'mean z':>8} {'std z':>7} "
-          f"{'mean SE':>10} {'std est.':>10}")
-    for j, name in enumerate(FITTED):
-        within = [np.mean(np.abs(z[:, j]) <= k) for k in (1, 2)]
-        print(f"{name:<24} {truth[j]:>8.4g} {within[0]:>12.0%} {within[1]:>12.0%} "
-              f"{z[:, j].mean():>+8.2f} {z[:, j].std(ddof=1):>7.2f} {se[:, j].mean():>10.3g} "
-              f"{est[:, j].std(ddof=1):>10.3g}")
-    inside = np.abs(z) <= 2
-    low, high = wilson_interval(int(inside.sum()), inside.size)
-    print(f"all parameters: true value within ±2 SE in {inside.mean():.1%} of {inside.size} (fit, parameter) pairs "
-          f"(95 % interval {low:.1%} – {high:.1%}; honest errors give 95.4 %); within ±1 SE in "
-          f"{np.mean(np.abs(z) <= 1):.1%} (honest: 68.3 %)")
-    print(f"fit time: mean {np.mean(seconds):.2f} s, max {np.max(seconds):.2f} s (3 runs of 4 s, 4 parameters)")
-    return 0
+
+def draw_case(i: int) -> dict:
+    """The robot, runs and fit of case ``i`` (seeded by `SEED` + i)."""
+    rng = np.random.default_rng(SEED + i)
+    while True:
+        names = sorted(rng.choice(POOL, size=int(rng.integers(1, 5)), replace=False).tolist())
+        if not structural_groups(FluidRollParams(), names):
+            break
+    table = FluidRollParams()
+    truth = {}
+    for n in names:
+        sign = rng.choice([-1.0, 1.0])
+        if n == "injection_line_height":
+            truth[n] = sign * rng.uniform(0.005, 0.015)
+        else:
+            value = getattr(table, n) * (1.0 + sign * rng.uniform(0.10, 0.20))
+            truth[n] = min(value, 0.99) if n == "screw_efficiency" else value
+    robot = table.replace(**truth)
+    rate = float(rng.choice([50.0, 100.0, 200.0]))
+    duration = float(rng.choice([3.0, 4.0]))
+    t = np.round(np.arange(int(duration * rate) + 1) / rate, 9)
+    body = [str(c) for c in rng.choice(BODY_CHANNELS, size=int(rng.integers(1, 3)), replace=False)]
+    channels = body + (["rod_position"] if rng.random() < 0.6 else [])
+    levels = {c: float(math.exp(rng.uniform(*np.log(NOISE_RANGE[c])))) for c in channels}
+    given = bool(rng.random() < 0.75)
+    runs = []
+    for k in range(int(rng.integers(2, 4))):
+        kind = str(rng.choice(["steps", "switches", "chirp", "ramp"]))
+        torque = torque_profile(kind, t, rng)
+        states = simulate(robot, t, torque)
+        clean = {"theta": states[:, 0], "theta_dot": states[:, 1], "gamma": states[:, 2],
+                 "phi": states[:, 0] + states[:, 2], "rod_position": states[:, 4]}
+        measured = {c: clean[c] + rng.normal(0.0, levels[c], t.size) for c in channels}
+        sigma = {c: np.full(t.size, levels[c]) for c in channels} if given else {}
+        runs.append(Run(f"{k}-{kind}", t, torque, measured, sigma))
+    return {"names": names, "truth": truth, "runs": runs, "levels": levels, "given": given, "rate": rate,
+            "duration": duration}
+
+
+def run_case(i: int) -> dict:
+    """Fit case ``i`` and return its record (a JSON-able dict)."""
+    case = draw_case(i)
+    t0 = time.perf_counter()
+    result = identify(case["runs"], case["names"])
+    seconds = time.perf_counter() - t0
+    z = {}
+    for n, est, se in zip(result.names, result.estimate, result.standard_error):
+        z[n] = None if se is None else (float(est) - case["truth"][n]) / se
+    chi2 = 2.0 * result.cost / max(result.dof, 1)
+    return {"case": i, "names": case["names"], "truth": case["truth"], "channels": list(case["levels"]),
+            "noise": case["levels"], "noise_given": case["given"], "runs": [r.name for r in case["runs"]],
+            "rate_hz": case["rate"], "duration_s": case["duration"], "z": z,
+            "estimate": dict(zip(result.names, map(float, result.estimate))),
+            "standard_error": dict(zip(result.names, result.standard_error)), "reduced_chi2": chi2,
+            "describes_data": result.verdict is None, "verdict": result.verdict,
+            "unidentifiable": result.unidentifiable, "starts": result.quality.get("starts"), "seconds": seconds,
+            "evaluations": result.nfev}
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -106,6 +131,78 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return centre - half, centre + half
+
+
+def summarize(records: list[dict]) -> dict:
+    """Coverage per parameter and overall, the flagged fits and the unflagged bad ones."""
+    counted = [r for r in records if r["describes_data"] and not r["unidentifiable"]
+               and all(v is not None for v in r["z"].values())]
+    per: dict[str, list[float]] = {}
+    for r in counted:
+        for n, v in r["z"].items():
+            per.setdefault(n, []).append(v)
+    allz = np.array([v for vs in per.values() for v in vs])
+    out = {"fits": len(records), "counted": len(counted), "pairs": int(allz.size),
+           "not_describing": sum(not r["describes_data"] for r in records),
+           "data_unidentifiable": sum(bool(r["unidentifiable"]) for r in records),
+           "unflagged_chi2_above_1.5": sum(r["describes_data"] and r["reduced_chi2"] > 1.5 for r in records),
+           "per_parameter": {}}
+    for n in POOL:
+        if n in per:
+            z = np.abs(per[n])
+            out["per_parameter"][n] = {"pairs": int(z.size), "within_1": float(np.mean(z <= 1)),
+                                       "within_2": float(np.mean(z <= 2))}
+    if allz.size:
+        k2 = int(np.sum(np.abs(allz) <= 2))
+        out["within_1"] = float(np.mean(np.abs(allz) <= 1))
+        out["within_2"] = k2 / allz.size
+        out["within_2_interval"] = wilson_interval(k2, allz.size)
+    return out
+
+
+def print_summary(s: dict) -> None:
+    print(f"{s['fits']} fits: {s['counted']} counted ({s['pairs']} (fit, parameter) pairs), "
+          f"{s['not_describing']} flagged as not describing the data, {s['data_unidentifiable']} flagged as "
+          f"data-unidentifiable; unflagged fits with chi2/dof > 1.5: {s['unflagged_chi2_above_1.5']}")
+    print(f"{'parameter':<28} {'pairs':>6} {'within 1 SE':>12} {'within 2 SE':>12}")
+    for n, e in s["per_parameter"].items():
+        print(f"{n:<28} {e['pairs']:>6} {e['within_1']:>12.1%} {e['within_2']:>12.1%}")
+    if "within_2" in s:
+        low, high = s["within_2_interval"]
+        print(f"all parameters: within ±2 SE {s['within_2']:.1%} (95 % interval {low:.1%} – {high:.1%}; honest "
+              f"errors give 95.4 %), within ±1 SE {s['within_1']:.1%} (honest: 68.3 %)")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fits", type=int, default=10, help="random cases to fit (default 10)")
+    p.add_argument("--first", type=int, default=0, help="index of the first case (seed 20000 + index)")
+    p.add_argument("--out", default=None, help="JSON-lines file of the fits (appended; a rerun resumes)")
+    args = p.parse_args(argv)
+    if args.fits < 1:
+        p.error("--fits must be at least 1")
+    records = []
+    if args.out and os.path.exists(args.out):
+        with open(args.out, encoding="utf-8") as f:
+            records = [json.loads(line) for line in f if line.strip()]
+    done = {r["case"] for r in records}
+    todo = [i for i in range(args.first, args.first + args.fits) if i not in done]
+    records = [r for r in records if args.first <= r["case"] < args.first + args.fits]
+    if done and args.out:
+        print(f"{args.out}: {len(records)} fits done, {len(todo)} to go", flush=True)
+    for n, i in enumerate(todo, start=1):
+        r = run_case(i)
+        records.append(r)
+        if args.out:
+            with open(args.out, "a", encoding="utf-8") as f:  # one line per fit: a crash loses at most this one
+                f.write(json.dumps(r) + "\n")
+        zs = " ".join(f"{k}={'–' if v is None else f'{v:+.2f}'}" for k, v in r["z"].items())
+        flag = "" if r["describes_data"] else "  BAD FIT"
+        print(f"[{n}/{len(todo)}] case {i}: {r['seconds']:.1f} s, chi2/dof {r['reduced_chi2']:.3f}, {zs}{flag}",
+              flush=True)
+    print()
+    print_summary(summarize(records))
+    return 0
 
 
 if __name__ == "__main__":

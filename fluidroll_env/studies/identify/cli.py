@@ -9,7 +9,10 @@ errors, the warnings and the fit time, and writes ``report.json``, the fitted pa
 (``params.json``, which ``train.py``, ``evaluate.py`` and the paper study take with
 ``--params-file``), ``fit.png`` and ``residuals.png`` into ``--out``. Exit status: 0 when done,
 2 for bad input (a one-line message naming the file, line and column, or the option), 3 when
-done but the data cannot determine some of the unknowns asked for.
+the unknowns asked for cannot be determined: refused up front, with the combination named, where
+the equations see them only through a combination; done and flagged where the data cannot
+separate them; 4 when done but the fitted model does not describe the data (χ²/dof far above 1
+or residuals with structure; the message names the run and time where it stops following them).
 """
 
 from __future__ import annotations
@@ -24,15 +27,35 @@ from collections.abc import Sequence
 from ...physics.params import PARAMS_FILE_SUFFIXES, FluidRollParams
 from ...physics.settings import INTEGRATOR_METHODS
 from ...util.atomic import check_output_folder
-from .fit import DEFAULT_HORIZONS, identify
+from .fit import DEFAULT_STARTS, StructurallyUnidentifiable, identify
 from .measurements import CHANNELS
 from .problem import DEFAULT_SIGMA, FITTABLE_INITIAL
 from .report import summary_table, write_outputs
 
-__all__ = ["main", "parse_sigma"]
+__all__ = ["main", "parse_sigma", "parse_horizons", "BAD_INPUT_STATUS", "UNIDENTIFIABLE_STATUS", "BAD_FIT_STATUS"]
+
+BAD_INPUT_STATUS = 2
+"""Exit status for bad input (nothing is written)."""
 
 UNIDENTIFIABLE_STATUS = 3
-"""Exit status when the fit is done but some unknowns cannot be determined by the data."""
+"""Exit status when some unknowns cannot be determined: structurally (refused before the fit, nothing is
+written) or by these data (the fit is done and written, and flagged)."""
+
+BAD_FIT_STATUS = 4
+"""Exit status when the fit is done (and written) but the fitted model does not describe the data."""
+
+
+def parse_horizons(items: Sequence[str]) -> str | list[float]:
+    """``--horizons``: ``auto`` or increasing fractions of the longest run (none: the whole runs at once)."""
+    if list(items) == ["auto"]:
+        return "auto"
+    out = []
+    for item in items:
+        try:
+            out.append(float(item))
+        except ValueError:
+            raise ValueError(f"--horizons {item!r}: give 'auto' or fractions in (0, 1)") from None
+    return out
 
 
 def parse_sigma(items: Sequence[str] | None) -> dict[str, float]:
@@ -81,10 +104,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-step", type=float, default=None, metavar="S",
                    help="longest time step accepted between two samples in s (default: 3 times the run's "
                         "median step); a longer one is a gap and is refused")
-    p.add_argument("--horizons", nargs="*", type=float, default=list(DEFAULT_HORIZONS), metavar="FRACTION",
-                   help="fit the runs' openings first, these fractions of the longest run, each fit starting the "
-                        "next (default: " + " ".join(f"{h:g}" for h in DEFAULT_HORIZONS) + "); give none to fit "
-                        "the whole runs at once")
+    p.add_argument("--horizons", nargs="*", default=["auto"], metavar="FRACTION",
+                   help="fit the runs' openings first, each fit starting the next: 'auto' (default) grows them "
+                        "to where the fit still follows the data; or these fractions of the longest run; give "
+                        "none to fit the whole runs at once")
+    p.add_argument("--starts", type=int, default=DEFAULT_STARTS, metavar="N",
+                   help=f"further starting points tried when a fit does not describe the data (default "
+                        f"{DEFAULT_STARTS})")
     p.add_argument("--max-nfev", type=int, default=200, metavar="N",
                    help="most residual evaluations per least-squares solve (default 200)")
     p.add_argument("--integrator", default="auto", choices=sorted(INTEGRATOR_METHODS),
@@ -95,7 +121,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point; returns the exit status (0 done, 2 bad input, 3 unidentifiable unknowns)."""
+    """Command-line entry point; returns the exit status (0 done, 2 bad input, 3 unidentifiable unknowns,
+    4 a fit that does not describe the data)."""
     from ..paper.cli import parse_params
 
     parser = _parser()
@@ -109,18 +136,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--max-step must be a finite number of seconds > 0, got {args.max_step!r}")
         if args.max_nfev < 1:
             raise ValueError(f"--max-nfev must be at least 1, got {args.max_nfev}")
+        if args.starts < 0:
+            raise ValueError(f"--starts must be at least 0, got {args.starts}")
+        horizons = parse_horizons(args.horizons)
         check_output_folder(args.out)  # before the fit, not after it
         if args.params_out:
             _check_params_out(args.params_out)
         start = time.perf_counter()
         result = identify(args.measurements, args.fit, params=params, fit_initial=args.fit_initial, sigma=sigma,
-                          integrator=args.integrator, max_step=args.max_step, horizons=args.horizons,
-                          max_nfev=args.max_nfev,
-                          progress=not args.no_progress)
+                          integrator=args.integrator, max_step=args.max_step, horizons=horizons,
+                          max_nfev=args.max_nfev, starts=args.starts, progress=not args.no_progress)
         seconds = time.perf_counter() - start
+    except StructurallyUnidentifiable as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return UNIDENTIFIABLE_STATUS
     except ValueError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT_STATUS
     print(summary_table(result), end="")
     print(f"fit time: {seconds:.2f} s ({len(result.runs)} runs, {len(result.names)} unknowns, "
           f"{result.nfev} evaluations, {result.njev} Jacobians)")
@@ -128,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"fitted parameters: {paths['params']} (use it with --params-file)")
     print(f"report: {paths['report']}" + (f"; figures: {paths['fit']}, {paths['residuals']}" if "fit" in paths
                                           else ""))
+    if result.verdict is not None:
+        print(f"{prog}: bad fit: {result.verdict}", file=sys.stderr)
+        return BAD_FIT_STATUS
     if result.unidentifiable:
         print(f"{prog}: the data cannot determine " + "; ".join(" + ".join(g) for g in result.unidentifiable)
               + " (see the warnings)", file=sys.stderr)

@@ -28,19 +28,41 @@ import numpy as np
 from ...physics.params import MODEL_SWITCHES, FluidRollParams
 from ...physics.settings import IntegratorSettings
 from ...util.progress import progress_bar
+from .convergence import assess
 from .measurements import CHANNELS, Run, load_runs
 from .problem import FITTABLE_INITIAL, FitProblem, IdentificationError, Observation
+from .sanity import check_magnitudes, check_scales
+from .solve import Attempt, fit_attempt, score, starting_points
+from .structure import StructuralGroup, structural_groups
 
-__all__ = ["identify", "IdentificationResult", "SINGULAR_TOLERANCE", "CORRELATION_WARNING", "DEFAULT_HORIZONS"]
+__all__ = ["identify", "IdentificationResult", "StructurallyUnidentifiable", "SINGULAR_TOLERANCE",
+           "CORRELATION_WARNING", "DEFAULT_HORIZONS", "DEFAULT_STARTS"]
 
 SINGULAR_TOLERANCE = 1e-4
 """A direction whose singular value, relative to the largest, of the column-normalised weighted Jacobian is
 below this cannot be told apart by the data."""
 
-DEFAULT_HORIZONS = (0.125, 0.25, 0.5)
-"""The growing horizons of a fit, as fractions of the longest run: a trajectory's opening depends on the
-parameters almost linearly, so each short fit starts the next one in the basin of the true minimum
-(a whole 4 s run fitted at once from a poor start can settle in a false valley)."""
+DEFAULT_HORIZONS = "auto"
+"""The growing horizons of a fit: "auto" starts with the first eighth of the longest run and then reaches
+as far as the current solution still follows every run (at most twice as far; `convergence.next_horizon`);
+a trajectory's opening depends on the parameters almost linearly, so each short fit starts the next one in
+the basin of the true minimum (a whole 4 s run fitted at once from a poor start can settle in a false
+valley). Increasing fractions of the longest run instead fix the stages; ``()`` fits the whole runs at once."""
+
+DEFAULT_STARTS = 3
+"""Further starting points tried when the first start's result does not describe the data."""
+
+
+class StructurallyUnidentifiable(IdentificationError):
+    """Fitted parameters that the equations see only through a combination: refused before any fit."""
+
+    def __init__(self, groups: list[StructuralGroup]):
+        self.groups = groups
+        parts = [f"{' and '.join(g.names)} enter the model only through {g.description}"
+                 if len(g.names) > 1 else g.description for g in groups]
+        super().__init__("cannot fit these together, no data can tell them apart: " + "; ".join(parts)
+                         + ". Fit one parameter of each combination and fix the others at values you trust "
+                         "(docs/identify.md, Identifiability)")
 
 CORRELATION_WARNING = 0.99
 """Identifiable parameters correlated beyond this (in absolute value) get a warning."""
@@ -70,6 +92,9 @@ class IdentificationResult:
         stages: the solves in order: ``{"horizon_s", "cost", "evaluations"}`` (growing horizons, then the
             whole runs, once per round of noise-level estimates).
         message, success: least_squares' verdict; warnings: what the caller should know.
+        verdict: None when the fitted model describes the data, else why not (`convergence.assess`: χ²/dof
+            far above 1 or residuals that are not white, with the run and time where the model stops
+            following the data); quality: the figures behind it (and the number of starts tried).
     """
 
     names: list[str]
@@ -99,6 +124,8 @@ class IdentificationResult:
     success: bool
     warnings: list[str] = field(default_factory=list)
     stages: list[dict] = field(default_factory=list)
+    verdict: str | None = None
+    quality: dict = field(default_factory=dict)
 
     @property
     def fitted_params(self) -> list[str]:
@@ -141,8 +168,8 @@ def _check_request(params: FluidRollParams, fit: Sequence[str], fit_initial: Seq
 
 def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Sequence[str] = (),
              sigma: Mapping[str, float] | None = None, integrator=None, max_step: float | None = None,
-             horizons: Sequence[float] = DEFAULT_HORIZONS, max_nfev: int = 200, sigma_rounds: int = 4,
-             progress: bool = False) -> IdentificationResult:
+             horizons: str | Sequence[float] = DEFAULT_HORIZONS, max_nfev: int = 200, sigma_rounds: int = 4,
+             starts: int = DEFAULT_STARTS, progress: bool = False) -> IdentificationResult:
     """Fit the `FluidRollParams` fields ``fit`` (and initial states) to measured runs by weighted least squares.
 
     Args:
@@ -157,18 +184,24 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
             channels with neither get it estimated from the residuals.
         integrator: `IntegratorSettings` (or a method name, or a dict of its fields) of the simulation.
         max_step: longest time step (s) accepted between two samples (default: 3 × the median step).
-        horizons: fit first the opening fractions of the runs (of the longest run's duration), each
-            solution starting the next, then the whole runs; ``()`` fits the whole runs at once.
+        horizons: "auto" (grown by the fit's residuals, `DEFAULT_HORIZONS`), or fit first these opening
+            fractions of the runs (of the longest run's duration), each solution starting the next, then
+            the whole runs; ``()`` fits the whole runs at once.
         max_nfev: most residual evaluations of one least-squares solve.
         sigma_rounds: most solves while estimated noise levels are still changing (by more than 5 %).
+        starts: further starting points tried (`solve.starting_points`) while the result does not describe
+            the data (`convergence.assess`); the best of them is kept.
         progress: show a progress bar of the evaluations (with the cost) on stderr.
 
     Returns:
-        An `IdentificationResult`: estimates, standard errors, correlations, identifiability.
+        An `IdentificationResult`: estimates, standard errors, correlations, identifiability, and
+        ``verdict``: None, or why the fitted model does not describe the data.
 
     Raises:
-        ValueError: a bad request or measurement file (one line naming it), or a simulation
-            that fails at the starting point.
+        StructurallyUnidentifiable: fitted parameters that the equations see only through a
+            combination (named in the message), before any simulation.
+        ValueError: a bad request or measurement file (one line naming it), a certain unit mistake,
+            or a simulation that fails at the starting point.
     """
     t0 = time.perf_counter()
     try:
@@ -184,8 +217,14 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
     _check_request(base, fit, fit_initial, sigma)
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
         raise IdentificationError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 0:
+        raise IdentificationError(f"starts must be a non-negative integer, got {starts!r}")
+    groups = structural_groups(base, fit)
+    if groups:
+        raise StructurallyUnidentifiable(groups)
     horizons = _check_horizons(horizons)
     run_list = load_runs(runs, max_step)
+    warnings_out = check_scales(run_list, base)
     integrator = IntegratorSettings.coerce(integrator or "auto")
     problem = FitProblem(run_list, base, fit, fit_initial, sigma, integrator)
     if problem.size <= len(problem.names):
@@ -195,65 +234,60 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
     if failed:
         raise IdentificationError(f"the simulation fails at the starting parameters on run(s) {failed}")
     start_traces = problem.channel_traces(u0)
-    estimated = [o for o in problem.observations if o.sigma_source == "estimated"]
+    warnings_out += check_magnitudes(problem.observations, start_traces)
     counts = {"nfev": 0, "njev": 0}
-    stages: list[dict] = []
-    u = u0
-    warnings_out: list[str] = []
     longest = max(r.duration for r in run_list)
+
+    def heads(seconds: float, levels: Mapping[str, float]) -> FitProblem:
+        return FitProblem([r.head(seconds) for r in run_list], base, fit, fit_initial, {**levels, **sigma}, integrator)
+
+    def attempt(start: np.ndarray) -> tuple[Attempt, str | None, dict]:
+        a = fit_attempt(problem, heads, start, horizons, longest, max_nfev, sigma_rounds, bar, counts,
+                        lambda prob, x: _update_sigma(prob, x, [o for o in prob.observations
+                                                                if o.sigma_source == "estimated"]))
+        verdict, figures = assess(problem, problem.residuals(a.u))
+        return a, verdict, figures
+
     bar = progress_bar(None, "identify", progress, unit="eval")
     try:
-        # Growing horizons: the first seconds of every run first, each solution starting the next.
-        for fraction in horizons:
-            stage = FitProblem([r.head(fraction * longest) for r in run_list], base, fit, fit_initial, sigma,
-                               integrator)
-            if stage.size <= len(stage.names):
-                continue
-            bar.set_description(f"identify, first {fraction * longest:.3g} s")
-            solution = _solve(stage, u, max_nfev, bar, counts)
-            u = solution.x
-            stages.append({"horizon_s": fraction * longest, "cost": float(solution.cost),
-                           "evaluations": int(solution.nfev)})
-        bar.set_description("identify, whole runs")
-        for _ in range(max(1, sigma_rounds if estimated else 1)):
-            solution = _solve(problem, u, max_nfev, bar, counts)
-            u = solution.x
-            stages.append({"horizon_s": longest, "cost": float(solution.cost), "evaluations": int(solution.nfev)})
-            if not estimated or not _update_sigma(problem, u, estimated):
-                break
-        else:
-            warnings_out.append("the estimated noise levels were still changing after the last round of fits")
+        best, verdict, quality = attempt(u0)
+        tried = 1
+        if verdict is not None and starts:
+            best_score = score(problem, problem.residuals(best.u))
+            for start in starting_points(problem, u0, starts):
+                bar.set_description(f"identify, start {tried + 1}")
+                candidate, cand_verdict, cand_quality = attempt(start)
+                tried += 1
+                cand_score = score(problem, problem.residuals(candidate.u))
+                if cand_score < best_score:
+                    best, verdict, quality, best_score = candidate, cand_verdict, cand_quality, cand_score
+                if verdict is None:
+                    break
+            for o, level in zip(problem.observations, best.sigma):
+                o.sigma = level
+            verdict, quality = assess(problem, problem.residuals(best.u))
     finally:
         bar.close()
+    u = best.u
     r = problem.residuals(u)
     start_residuals = problem.residuals(u0)  # with the final noise levels, comparable with r
-    result = _result(problem, u, r, start_residuals, problem.jacobian(u), start_traces, solution, counts)
-    result.warnings[:0] = warnings_out
-    result.stages = stages
+    jac = problem.jacobian(u)  # steps set by the polish's Jacobian at this point: the converged one
+    result = _result(problem, u, r, start_residuals, jac, start_traces, best.solution, counts)
+    result.warnings[:0] = warnings_out + best.warnings
+    quality["starts"] = tried
+    if verdict is not None:
+        result.warnings.append(verdict)
+    result.verdict, result.quality = verdict, quality
+    result.stages = best.stages
     result.seconds = time.perf_counter() - t0
     return result
 
 
-def _solve(problem: FitProblem, u: np.ndarray, max_nfev: int, bar, counts: dict):
-    """One trust-region least-squares solve of ``problem`` from ``u``, counting evaluations on ``bar``."""
-    from scipy.optimize import least_squares
-
-    def fun(x):
-        r = problem.residuals(x)
-        counts["nfev"] += 1
-        bar.update(1)
-        bar.set_postfix_str(f"cost {0.5 * float(r @ r):.6g}")
-        return r
-
-    def jac(x):
-        counts["njev"] += 1
-        return problem.jacobian(x)
-
-    return least_squares(fun, np.clip(u, problem.lower, problem.upper), jac=jac,
-                         bounds=(problem.lower, problem.upper), method="trf", x_scale=1.0, max_nfev=max_nfev)
-
-
-def _check_horizons(horizons) -> tuple[float, ...]:
+def _check_horizons(horizons) -> str | tuple[float, ...]:
+    if isinstance(horizons, str) and horizons == "auto":
+        return horizons
+    if isinstance(horizons, str):
+        raise IdentificationError(f"horizons must be 'auto' or fractions in (0, 1), got {horizons!r}")
     try:
         values = tuple(float(h) for h in (horizons or ()))
     except (TypeError, ValueError):

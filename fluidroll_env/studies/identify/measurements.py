@@ -144,8 +144,8 @@ class Run:
         steps = np.diff(self.time)
         if not (steps > 0).all():
             k = int(np.flatnonzero(steps <= 0)[0])
-            raise MeasurementError(f"{where}: time must increase, but time[{k + 1}] = {self.time[k + 1]!r} follows "
-                                   f"{self.time[k]!r}")
+            raise MeasurementError(f"{where}: time must increase, but time[{k + 1}] = {float(self.time[k + 1])!r} "
+                                   f"follows {float(self.time[k])!r}")
         for label, table in (("measured", self.measured), ("sigma", self.sigma)):
             unknown = sorted(set(table) - set(CHANNELS))
             if unknown:
@@ -288,7 +288,7 @@ def read_runs(path: str | os.PathLike, max_step: float | None = None) -> list[Ru
     """
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8", newline="") as f:
+        with open(path, encoding="utf-8-sig", newline="") as f:
             text = f.read()
     except FileNotFoundError:
         raise MeasurementError(f"{path}: no such measurement file") from None
@@ -336,8 +336,8 @@ def _parse_run(label, rows, columns, path, stem, max_step) -> Run:
     time = values["time"]
     for k in range(1, len(time)):
         if not time[k] > time[k - 1]:
-            raise MeasurementError(f"{path}, line {lines[k]}, column 'time': {time[k]!r} does not increase (the "
-                                   f"row before has {time[k - 1]!r}); time stamps must strictly increase")
+            raise MeasurementError(f"{path}, line {lines[k]}, column 'time': {float(time[k])!r} does not increase (the "
+                                   f"row before has {float(time[k - 1])!r}); time stamps must strictly increase")
     # a channel of the header that this run leaves empty on every row is not measured in it
     measured = {c: values[c] for c in CHANNELS if c in values and np.isfinite(values[c]).any()}
     for c, v in measured.items():
@@ -346,7 +346,7 @@ def _parse_run(label, rows, columns, path, stem, max_step) -> Run:
             continue
         for k in np.flatnonzero(np.isfinite(v) & ~(s > 0)):
             raise MeasurementError(f"{path}, line {lines[k]}, column 'sigma_{c}': "
-                                   + ("empty" if math.isnan(s[k]) else f"{s[k]!r} is not > 0")
+                                   + ("empty" if math.isnan(s[k]) else f"{float(s[k])!r} is not > 0")
                                    + f" where {c} is measured; a noise level must be > 0")
     initial = {}
     for key in INITIAL_STATE_KEYS:
@@ -358,9 +358,9 @@ def _parse_run(label, rows, columns, path, stem, max_step) -> Run:
             continue
         if (v[given] != v[given[0]]).any():
             k = int(given[np.flatnonzero(v[given] != v[given[0]])[0]])
-            raise MeasurementError(f"{path}, line {lines[k]}, column 'initial_{key}': {v[k]!r} differs from the "
-                                   f"run's value {v[given[0]]!r} (line {lines[given[0]]}); a run has one initial "
-                                   "state")
+            raise MeasurementError(f"{path}, line {lines[k]}, column 'initial_{key}': {float(v[k])!r} differs from "
+                                   f"the run's value {float(v[given[0]])!r} (line {lines[given[0]]}); a run has one "
+                                   "initial state")
         initial[key] = float(v[given[0]])
         if key == "stroke" and initial[key] not in (1.0, -1.0):
             raise MeasurementError(f"{path}, line {lines[given[0]]}, column 'initial_stroke': must be 1 or -1, got "

@@ -102,6 +102,7 @@ def report_dict(result: IdentificationResult, params_file: str | None = None) ->
             "unknowns": len(result.names), "dof": result.dof, "reduced_chi2": 2 * result.cost / max(result.dof, 1),
             "evaluations": result.nfev, "jacobians": result.njev, "seconds": result.seconds,
             "success": result.success, "message": result.message, "stages": result.stages,
+            "describes_data": result.verdict is None, "verdict": result.verdict, "quality": result.quality,
         },
         "channels": channels,
         "runs": runs,
