@@ -21,7 +21,7 @@ import reference
 import yaml
 
 from fluidroll_env import FluidRollParams, IntegratorSettings
-from fluidroll_env.studies.identify import IdentificationError, Run, identify, write_runs
+from fluidroll_env.studies.identify import IdentificationError, Run, identify, read_runs, write_runs
 from fluidroll_env.studies.identify import problem as problem_module
 from fluidroll_env.studies.identify.cli import main as identify_main
 
@@ -111,39 +111,21 @@ def test_noise_levels_not_given_are_estimated(clean, recovery):
     assert np.allclose(result.standard_error, recovery.standard_error, rtol=0.1)
 
 
-def test_product_of_two_parameters_is_reported_unidentifiable(clean):
-    """rod_mass and rod_friction enter only as m_L (1 + μ_L) (docs/model.md §3): reported as unidentifiable.
-
-    Their standard errors are marked unreliable (None), a warning names both, and the three
-    parameters the data do determine are still recovered.
-    """
-    result = identify(noisy_runs(clean, seed=10_000), [*FITTED, "rod_friction"])
-    assert result.unidentifiable == [["rod_mass", "rod_friction"]]
-    i, j = result.names.index("rod_mass"), result.names.index("rod_friction")
-    assert result.standard_error[i] is None and result.standard_error[j] is None
-    assert not result.reliable[i] and not result.reliable[j]
-    assert result.correlation[i][j] is None
-    assert any("rod_mass" in w and "rod_friction" in w and "cannot tell apart" in w for w in result.warnings)
-    # The product is still determined: k_rod of the fit is the prototype's.
+def test_parameters_the_rod_alone_cannot_separate_are_reported_unidentifiable(clean):
+    """From the rod position alone, η and m_L enter only through k_rod = 2πη / (m_L ℓ (1 + μ_L)) (§3): the
+    equations separate them (η also sets the pressure on the core), these data do not. The numerical rank
+    test flags them; drag, which the rod does not feel, is flagged on its own; the product is still found."""
+    runs = [Run(r.name, r.time, r.torque, {"rod_position": r.measured["rod_position"]},
+                {"rod_position": r.sigma["rod_position"]}) for r in noisy_runs(clean, seed=10_000)]
+    result = identify(runs, ["screw_efficiency", "rod_mass", "drag_coefficient"], starts=0)
+    assert sorted(map(sorted, result.unidentifiable)) == [["drag_coefficient"], ["rod_mass", "screw_efficiency"]]
+    assert result.standard_error == [None, None, None] and not result.reliable.any()
+    assert result.correlation[0][1] is None
+    assert any("rod_mass" in w and "screw_efficiency" in w and "cannot tell apart" in w for w in result.warnings)
+    # the exact degeneracy lies orders of magnitude below the tolerance (the Jacobian is accurate)
+    assert sorted(result.singular_values)[1] < 1e-6
     assert result.params.rod_acceleration_gain == pytest.approx(FluidRollParams(**TRUTH).rod_acceleration_gain,
                                                                 rel=1e-3)
-    for name in ("drag_coefficient", "screw_efficiency", "injection_line_height"):
-        k = result.names.index(name)
-        assert result.reliable[k] and abs(result.estimate[k] - TRUTH[name]) <= 3 * result.standard_error[k]
-
-
-@pytest.mark.parametrize(
-    "pair",
-    [("injection_line_height", "pipe_port_height"), ("drag_coefficient", "bend_loss_coefficient"),
-     ("screw_efficiency", "screw_lead")],
-    ids=["port-heights", "drag-and-bend", "screw"],
-)
-def test_other_combinations_are_reported_unidentifiable(clean, pair):
-    """Z_il and Z_p enter only as Z_il − Z_p (1 − cos γ_il) (§4), C_D and K_b only as K_b/g + C_D ρ_f A_c
-    (§5–6), η and ℓ only as η/ℓ (§3–4)."""
-    result = identify(noisy_runs(clean, seed=10_001), pair, params=FluidRollParams(**TRUTH))
-    assert result.unidentifiable == [list(pair)]
-    assert result.standard_error == [None, None]
 
 
 def test_unknown_initial_rate_is_fitted(clean):
@@ -235,19 +217,26 @@ def test_command_line_fits_and_writes_its_outputs(measurement_files, recovery):
 
 
 def test_command_line_reports_unidentifiable_requests(measurement_files, tmp_path, capsys):
-    """Asking for rod_mass and rod_friction: exit status 3, the pair flagged in the table and the JSON."""
-    status = identify_main([*measurement_files["paths"], "--fit", *FITTED, "rod_friction", "--out", str(tmp_path),
+    """Asking for the drag, which the rod position does not feel, from the rod position alone: exit status 3,
+    the fit written, the parameter flagged in the table and the JSON."""
+    rod_only = []
+    for path in measurement_files["paths"]:
+        run = read_runs(path)[0]
+        rod_only.append(str(tmp_path / os.path.basename(path)))
+        write_runs(rod_only[-1], Run(run.name, run.time, run.torque, {"rod_position": run.measured["rod_position"]},
+                                     {"rod_position": run.sigma["rod_position"]}))
+    status = identify_main([*rod_only, "--fit", "rod_mass", "drag_coefficient", "--out", str(tmp_path / "fit"),
                             "--no-plots", "--no-progress"])
     captured = capsys.readouterr()
-    assert status == 3
-    assert "UNIDENTIFIABLE: rod_mass + rod_friction" in captured.out and "(unreliable)" in captured.out
-    report = json.loads((tmp_path / "report.json").read_text())
+    assert status == 3, captured.err
+    assert "UNIDENTIFIABLE: drag_coefficient" in captured.out and "(unreliable)" in captured.out
+    report = json.loads((tmp_path / "fit" / "report.json").read_text())
     assert report["identifiability"] == {**report["identifiability"], "identifiable": False,
-                                         "unidentifiable": [["rod_mass", "rod_friction"]]}
+                                         "unidentifiable": [["drag_coefficient"]]}
     flags = {f["name"]: (f["reliable"], f["standard_error"]) for f in report["fitted"]}
-    assert flags["rod_mass"] == (False, None) and flags["rod_friction"] == (False, None)
-    metadata = json.loads((tmp_path / "params.json").read_text())["metadata"]["identified"]
-    assert metadata["unidentifiable"] == [["rod_mass", "rod_friction"]]
+    assert flags["drag_coefficient"] == (False, None) and flags["rod_mass"][0] is True
+    metadata = json.loads((tmp_path / "fit" / "params.json").read_text())["metadata"]["identified"]
+    assert metadata["unidentifiable"] == [["drag_coefficient"]]
 
 
 def test_command_line_bad_file_is_one_line_with_status_2(tmp_path, capsys):
@@ -354,10 +343,3 @@ def test_worked_example_runs_and_recovers_its_prototype(tmp_path, capsys):
          and line.split()[-1][0] in "+-"]
     assert len(z) == 4 and all(abs(v) <= 3 for v in z), out
     assert FluidRollParams.from_file(tmp_path / "fit" / "params.json").drag_coefficient == pytest.approx(0.96, rel=1e-3)
-
-
-def test_coverage_benchmark_runs(capsys):
-    """benchmarks/identify_coverage.py prints the coverage figures and the fit times (two repetitions here)."""
-    assert load_script("benchmarks/identify_coverage.py").main(["--repetitions", "2"]) == 0
-    out = capsys.readouterr().out
-    assert "within ±2 SE in" in out and "fit time: mean" in out

@@ -93,7 +93,7 @@ def _excursion(values: np.ndarray) -> float:
 
 def check_magnitudes(observations, start_traces, noise_floor: float = 5.0) -> list[str]:
     """Warnings for channels whose excursion from their first sample is a usual unit factor (`UNIT_FACTORS`,
-    within a factor 1.5) times the simulation's at the starting parameters; channels whose excursion is within
+    within a factor 2) times the simulation's at the starting parameters; channels whose excursion is within
     ``noise_floor`` noise levels of nothing are not judged."""
     measured: dict[str, list[float]] = {}
     simulated: dict[str, list[float]] = {}
@@ -111,7 +111,7 @@ def check_magnitudes(observations, start_traces, noise_floor: float = 5.0) -> li
             if "per minute" in mistake and c not in _RATES:
                 continue
             for ratio, word in ((m / s, mistake), (s / m, None)):
-                if abs(math.log(ratio / factor)) < math.log(1.5):
+                if abs(math.log(ratio / factor)) < math.log(2.0):
                     if word is None:
                         out.append(f"{c} moves {factor:.3g} times less than the simulation at the starting "
                                    f"parameters: is it in {CHANNELS[c].unit} (and not in a unit {factor:.3g} times "

@@ -38,7 +38,7 @@ from ...physics.kernel_parameters import (
 from ...physics.params import FluidRollParams
 
 __all__ = ["STRUCTURAL_TOLERANCE", "STEP", "KNOWN_COMBINATIONS", "StructuralGroup", "flat_ground_quantities",
-           "structural_groups", "describe_group"]
+           "structural_singular_values", "structural_groups", "describe_group"]
 
 STEP = 1e-6
 """Relative step of the parameters in the central differences of the flat-ground quantities."""
@@ -92,7 +92,7 @@ class StructuralGroup:
         return describe_group(self.names, self.direction)
 
 
-def _null_directions(params: FluidRollParams, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+def structural_singular_values(params: FluidRollParams, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
     """Relative singular values and right singular vectors of d(quantities, relative)/d(parameters, relative)."""
     base = flat_ground_quantities(params)
     cols = []
@@ -129,7 +129,7 @@ def structural_groups(params: FluidRollParams, names: Sequence[str]) -> list[Str
     names = list(names)
     if not names:
         return []
-    relative, vt = _null_directions(params, names)
+    relative, vt = structural_singular_values(params, names)
     groups: list[tuple[set[int], np.ndarray]] = []
     for k in np.flatnonzero(relative < STRUCTURAL_TOLERANCE):
         d = vt[k] / np.max(np.abs(vt[k]))
