@@ -94,6 +94,7 @@ STRUCTURAL = [
     (("screw_efficiency", "screw_lead"), "η / ℓ"),
     (("injection_line_height", "pipe_port_height"), "Z_il − Z_p (1 − cos γ_il)"),
     (("pipe_port_height", "injection_port_angle"), "Z_il − Z_p (1 − cos γ_il)"),
+    (("injection_line_height", "injection_port_angle"), "Z_il − Z_p (1 − cos γ_il)"),
     (("drag_coefficient", "bend_loss_coefficient"), "K_b D_c h + C_D ρ_f A_c"),
 ]
 
@@ -114,6 +115,8 @@ def test_structural_pair_is_refused_with_status_3_and_its_combination(small_file
 
     Z_p and γ_il are tested at Z_p = 2 cm, where the angle does enter (at Table I's Z_p = 0 it does not at all)."""
     extra = ["--params", "pipe_port_height=0.02"] if "injection_port_angle" in pair else []
+    if "pipe_port_height" in pair:  # one that starts at 0 gets the fitted coordinate's unit, ZERO_SCALE
+        extra = ["--params", "pipe_port_height=0.02"]
     status = identify_main([small_file, "--fit", *pair, *extra, "--out", str(tmp_path / "o"), "--no-progress"])
     err = capsys.readouterr().err
     assert status == 3, err
