@@ -73,6 +73,9 @@ def recovery(clean):
 def test_four_parameters_recovered_within_three_standard_errors(recovery):
     """From three noisy 4 s runs (θ and the rod position only), each of the four lies within 3 SE of the truth."""
     assert recovery.names == FITTED and recovery.success and not recovery.unidentifiable
+    assert recovery.verdict is None
+    # far above the data-identifiability tolerance 1e-4, which an exact degeneracy lies far below (< 1e-6)
+    assert recovery.singular_values.min() > 1e-2
     for name, estimate, se in zip(recovery.names, recovery.estimate, recovery.standard_error):
         assert se is not None and 0 < se < 0.01 * abs(TRUTH[name])  # a real determination, not a loose one
         assert abs(estimate - TRUTH[name]) <= 3 * se, (name, estimate, se)

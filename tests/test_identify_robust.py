@@ -115,8 +115,6 @@ def test_structural_pair_is_refused_with_status_3_and_its_combination(small_file
 
     Z_p and γ_il are tested at Z_p = 2 cm, where the angle does enter (at Table I's Z_p = 0 it does not at all)."""
     extra = ["--params", "pipe_port_height=0.02"] if "injection_port_angle" in pair else []
-    if "pipe_port_height" in pair:  # one that starts at 0 gets the fitted coordinate's unit, ZERO_SCALE
-        extra = ["--params", "pipe_port_height=0.02"]
     status = identify_main([small_file, "--fit", *pair, *extra, "--out", str(tmp_path / "o"), "--no-progress"])
     err = capsys.readouterr().err
     assert status == 3, err

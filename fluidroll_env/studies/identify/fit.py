@@ -7,8 +7,13 @@ batched integrator, so a fit sees exactly the robot that the environments step; 
 (time grid, scaled unknowns, residuals, the Jacobian as one batch of perturbed robots) is
 `fluidroll_env.studies.identify.problem.FitProblem`.
 
-Standard errors come from the Jacobian at the solution, Cov = (JᵀJ)⁻¹ with J the Jacobian of
-the weighted residuals: honest when the noise levels σ are right and the model fits. A
+Before anything is simulated, parameters that the equations see only through a combination
+are refused (`StructurallyUnidentifiable`, `structure`) and the runs' units are checked
+(`sanity`). The solves (`solve`) grow the horizons by the fit's own residuals, check that the
+solver did not stop short, and try further starts where the result does not describe the data;
+`convergence.assess` gives the final verdict. Standard errors come from the converged Jacobian
+at the solution, Cov = (JᵀJ)⁻¹ with J the Jacobian of the weighted residuals: honest when the
+noise levels σ are right and the model fits. A
 channel whose σ is not given gets it estimated from the fit's residuals (and the fit is
 repeated with it until it settles). Directions of the columns-normalised Jacobian with a
 relative singular value below `SINGULAR_TOLERANCE` are combinations of parameters that the

@@ -6,7 +6,8 @@ so that runs of different lengths and non-uniform steps are stepped together; ea
 torque is held from each of its time stamps to the next (zero-order hold). The unknowns are
 fitted in scaled coordinates u = value / scale (a parameter's scale is its starting value,
 so that u moves by relative amounts). The Jacobian is taken by central differences with all
-its columns (every run under every perturbed parameter set) in one `step_batch` pass.
+its columns (every run under every perturbed parameter set) in one `step_batch` pass, each
+column's step scaled to the parameter's own sensitivity (`FitProblem.difference_steps`).
 """
 
 from __future__ import annotations
