@@ -18,8 +18,8 @@ import numpy as np
 from .convergence import divergence, next_horizon
 from .problem import DEFAULT_SIGMA, FitProblem
 
-__all__ = ["AUTO_FIRST_HORIZON", "POLISH_DECREASE", "START_SPREAD", "Attempt", "fit_attempt", "solve", "polish",
-           "starting_points", "score"]
+__all__ = ["AUTO_FIRST_HORIZON", "POLISH_DECREASE", "START_SPREAD", "STAGE_RANGE", "Attempt", "fit_attempt", "solve",
+           "polish", "starting_points", "score"]
 
 AUTO_FIRST_HORIZON = 0.125
 """The first horizon of the automatic schedule, as a fraction of the longest run."""
@@ -30,6 +30,12 @@ POLISH_DECREASE = 0.05
 
 START_SPREAD = 0.25
 """Relative spread (one standard deviation) of the further starting points around the first."""
+
+STAGE_RANGE = 2.0
+"""How far a growing-horizon stage may move a coordinate from the start, in units of max(1, |start|) of the
+fitted coordinates (a parameter between −1 and 3 times its starting value): a short opening determines some
+directions poorly, and a fit of it must not wander along them to where the whole runs cannot come back from
+(a rod friction of 10⁴). The whole-run solves have only the validity limits."""
 
 
 @dataclass
@@ -43,9 +49,14 @@ class Attempt:
     sigma: list[np.ndarray] = field(default_factory=list)
 
 
-def solve(problem: FitProblem, u: np.ndarray, max_nfev: int, bar, counts: dict):
-    """One trust-region least-squares solve of ``problem`` from ``u``, counting evaluations on ``bar``."""
+def solve(problem: FitProblem, u: np.ndarray, max_nfev: int, bar, counts: dict, box=None):
+    """One trust-region least-squares solve of ``problem`` from ``u``, counting evaluations on ``bar``, within
+    the validity limits (and the ``(lower, upper)`` of ``box`` where given)."""
     from scipy.optimize import least_squares
+
+    lower, upper = problem.lower, problem.upper
+    if box is not None:
+        lower, upper = np.maximum(lower, box[0]), np.minimum(upper, box[1])
 
     def fun(x):
         r = problem.residuals(x)
@@ -58,7 +69,7 @@ def solve(problem: FitProblem, u: np.ndarray, max_nfev: int, bar, counts: dict):
         counts["njev"] += 1
         return problem.jacobian(x)
 
-    return least_squares(fun, np.clip(u, problem.lower, problem.upper), jac=jac, bounds=(problem.lower, problem.upper),
+    return least_squares(fun, np.clip(u, lower, upper), jac=jac, bounds=(lower, upper),
                          method="trf", x_scale=1.0, max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
 
 
@@ -114,6 +125,8 @@ def fit_attempt(problem: FitProblem, heads, u0: np.ndarray, horizons, longest: f
     _set_levels(problem, levels)
     attempt = Attempt(u=u0, solution=None)
     u = u0
+    reach = STAGE_RANGE * np.maximum(1.0, np.abs(u0))
+    box = (u0 - reach, u0 + reach)
 
     def stage(seconds: float) -> None:
         nonlocal u
@@ -121,7 +134,7 @@ def fit_attempt(problem: FitProblem, heads, u0: np.ndarray, horizons, longest: f
         if head.size <= len(head.names):
             return
         bar.set_description(f"identify, first {seconds:.3g} s")
-        solution = solve(head, u, max_nfev, bar, counts)
+        solution = solve(head, u, max_nfev, bar, counts, box)
         u = solution.x
         attempt.stages.append({"horizon_s": seconds, "cost": float(solution.cost), "evaluations": int(solution.nfev)})
         if estimated:
