@@ -246,3 +246,16 @@ def test_coverage_over_random_robots_and_excitations():
     assert summary["unflagged_chi2_above_1.5"] == 0
     assert summary["pairs"] >= 12 and summary["within_2"] >= 0.85, summary
     assert math.isfinite(summary["within_1"])
+
+
+def test_residual_driven_horizons_escape_the_false_valley_of_a_whole_run_fit():
+    """The coverage benchmark's case 45 (θ alone, noisy, 50 Hz; core mass, port height and rod friction moved):
+    fitted whole at once it ends in a false valley, flagged; grown by its residuals it recovers the robot."""
+    bench = _benchmark()
+    case = bench.draw_case(45)
+    whole = identify(case["runs"], case["names"], horizons=(), starts=0, max_nfev=60)
+    assert whole.verdict is not None and "stops following the data" in whole.verdict
+    grown = identify(case["runs"], case["names"], starts=0)
+    assert grown.verdict is None and 2 * grown.cost / grown.dof < 1.5
+    for name, estimate, se in zip(grown.names, grown.estimate, grown.standard_error):
+        assert se is not None and abs(estimate - case["truth"][name]) <= 3 * se, (name, estimate, se)
