@@ -32,10 +32,10 @@ START_SPREAD = 0.25
 """Relative spread (one standard deviation) of the further starting points around the first."""
 
 STAGE_RANGE = 2.0
-"""How far a growing-horizon stage may move a coordinate from the start, in units of max(1, |start|) of the
-fitted coordinates (a parameter between −1 and 3 times its starting value): a short opening determines some
-directions poorly, and a fit of it must not wander along them to where the whole runs cannot come back from
-(a rod friction of 10⁴). The whole-run solves have only the validity limits."""
+"""How far a growing-horizon stage may move a parameter from the start, in units of max(1, |start|) of the
+fitted coordinates (between −1 and 3 times its starting value; initial states are free): a short opening
+determines some directions poorly, and a fit of it must not wander along them to where the whole runs cannot
+come back from (a rod friction of 10⁴). The whole-run solves have only the validity limits."""
 
 
 @dataclass
@@ -126,6 +126,7 @@ def fit_attempt(problem: FitProblem, heads, u0: np.ndarray, horizons, longest: f
     attempt = Attempt(u=u0, solution=None)
     u = u0
     reach = STAGE_RANGE * np.maximum(1.0, np.abs(u0))
+    reach[len(problem.param_names):] = np.inf  # initial states: the data's opening sets them well
     box = (u0 - reach, u0 + reach)
 
     def stage(seconds: float) -> None:
