@@ -8,9 +8,9 @@ growing horizons of a fit extend to where the current solution still tracks ever
 they never jump to a stretch where the trajectory has already diverged, the false valley of a whole-run fit.
 
 A finished fit is judged by `assess`: with known noise levels the reduced χ² must stay below
-`chi2_limit(dof)` (1.5 for more than 200 degrees of freedom: honest noise levels give 1 ± 0.1 there); where
-the levels were estimated (so χ² is 1 by construction) the residuals must be white, their lag-one
-autocorrelation below `WHITENESS_LIMIT`.
+`chi2_limit(dof)` (1.5 for more than 200 degrees of freedom: honest noise levels give 1 ± 0.1 there), and
+every channel's residuals must be white, their lag-one autocorrelation below `WHITENESS_LIMIT` (white noise
+gives 0 ± 1/√n): where the levels were estimated, so that χ² is 1 by construction, this is the only check.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ TRACKING_LIMIT = 4.0
 """Mean squared weighted residual over a window above which the simulation no longer follows the run."""
 
 WHITENESS_LIMIT = 0.5
-"""Largest lag-one autocorrelation of a channel's residuals (noise levels estimated) in a fit that is trusted."""
+"""Largest lag-one autocorrelation of a channel's residuals in a fit that is trusted (averaged over its runs)."""
 
 GROWTH = 2.0
 """A growing horizon at most doubles from one stage to the next."""
@@ -107,15 +107,17 @@ def assess(problem: FitProblem, r: np.ndarray) -> tuple[str | None, dict]:
     for o in problem.observations:
         part = r[offset:offset + o.samples.size]
         offset += o.samples.size
-        if o.sigma_source == "estimated" and part.size >= 3 * WINDOW:
+        if part.size >= 3 * WINDOW:
             d = part - part.mean()
             denom = float(d @ d)
             lag.setdefault(o.channel, []).append(float(d[1:] @ d[:-1]) / denom if denom > 0 else 0.0)
+    sources = {o.channel: o.sigma_source for o in problem.observations}
     for c, values in lag.items():
         rho = float(np.mean(values))
         figures["lag1_autocorrelation"][c] = rho
         if rho > WHITENESS_LIMIT:
-            reasons.append(f"the residuals of {c} (noise level estimated) are not white (lag-one autocorrelation "
+            how = "estimated" if sources[c] == "estimated" else "known"
+            reasons.append(f"the residuals of {c} (noise level {how}) are not white (lag-one autocorrelation "
                            f"{rho:.2f} > {WHITENESS_LIMIT:g})")
     where = divergence(problem, r)
     figures["divergence"] = {run.name: t for run, t in zip(problem.runs, where)}
