@@ -37,7 +37,7 @@ from .convergence import assess
 from .measurements import CHANNELS, Run, load_runs
 from .problem import FITTABLE_INITIAL, FitProblem, IdentificationError, Observation
 from .sanity import check_magnitudes, check_scales
-from .solve import Attempt, fit_attempt, score, starting_points
+from .solve import AUTO_FIRST_HORIZON, Attempt, fit_attempt, score, starting_points
 from .structure import StructuralGroup, structural_groups
 
 __all__ = ["identify", "IdentificationResult", "StructurallyUnidentifiable", "SINGULAR_TOLERANCE",
@@ -246,10 +246,10 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
     def heads(seconds: float, levels: Mapping[str, float]) -> FitProblem:
         return FitProblem([r.head(seconds) for r in run_list], base, fit, fit_initial, {**levels, **sigma}, integrator)
 
-    def attempt(start: np.ndarray) -> tuple[Attempt, str | None, dict]:
+    def attempt(start: np.ndarray, first: float = AUTO_FIRST_HORIZON) -> tuple[Attempt, str | None, dict]:
         a = fit_attempt(problem, heads, start, horizons, longest, max_nfev, sigma_rounds, bar, counts,
                         lambda prob, x: _update_sigma(prob, x, [o for o in prob.observations
-                                                                if o.sigma_source == "estimated"]))
+                                                                if o.sigma_source == "estimated"]), first)
         verdict, figures = assess(problem, problem.residuals(a.u))
         return a, verdict, figures
 
@@ -259,9 +259,9 @@ def identify(runs: Sequence, fit: Sequence[str], *, params=None, fit_initial: Se
         tried = 1
         if verdict is not None and starts:
             best_score = score(problem, problem.residuals(best.u))
-            for start in starting_points(problem, u0, starts):
+            for start, first in starting_points(problem, u0, starts):
                 bar.set_description(f"identify, start {tried + 1}")
-                candidate, cand_verdict, cand_quality = attempt(start)
+                candidate, cand_verdict, cand_quality = attempt(start, first)
                 tried += 1
                 cand_score = score(problem, problem.residuals(candidate.u))
                 if cand_score < best_score:

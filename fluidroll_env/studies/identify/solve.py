@@ -113,12 +113,13 @@ def _set_levels(problem: FitProblem, levels: Mapping[str, float]) -> None:
 
 
 def fit_attempt(problem: FitProblem, heads, u0: np.ndarray, horizons, longest: float, max_nfev: int,
-                sigma_rounds: int, bar, counts: dict, update_sigma) -> Attempt:
+                sigma_rounds: int, bar, counts: dict, update_sigma, first: float = AUTO_FIRST_HORIZON) -> Attempt:
     """One start to the end: growing horizons, the whole runs (with noise-level rounds), then `polish`.
 
     ``heads(seconds, levels)`` builds the problem of the runs' first ``seconds`` with the estimated noise
     levels ``levels``; ``horizons`` is "auto" (grown by the residuals) or increasing fractions of ``longest``;
-    ``update_sigma(problem, u)`` re-estimates the levels of ``problem`` and says whether one moved.
+    ``update_sigma(problem, u)`` re-estimates the levels of ``problem`` and says whether one moved; ``first``
+    is the first horizon of the "auto" schedule (a fraction of ``longest``).
     """
     estimated = {o.channel for o in problem.observations if o.sigma_source == "estimated"}
     levels = {c: DEFAULT_SIGMA[c] for c in estimated}
@@ -143,7 +144,7 @@ def fit_attempt(problem: FitProblem, heads, u0: np.ndarray, horizons, longest: f
             _set_levels(problem, levels)
 
     if horizons == "auto":
-        seconds = AUTO_FIRST_HORIZON * longest
+        seconds = first * longest
         while seconds is not None:
             stage(seconds)
             tracked = divergence(problem, problem.residuals(u))
@@ -188,20 +189,28 @@ def score(problem: FitProblem, r: np.ndarray) -> float:
     return total
 
 
-def starting_points(problem: FitProblem, u0: np.ndarray, count: int, seed: int = 0) -> list[np.ndarray]:
-    """``count`` further starts: the first one's coordinates spread by `START_SPREAD` (relative; absolute for
-    coordinates at 0), drawn from a fixed seed and kept inside the bounds; those where a run fails are skipped."""
+def starting_points(problem: FitProblem, u0: np.ndarray, count: int, seed: int = 0) -> list[tuple[np.ndarray, float]]:
+    """``count`` further starts, each a point and the first horizon of its "auto" schedule (a fraction of the
+    longest run). They alternate: the first start with the first horizon halved again and again (an opening
+    that ends before the first stroke reversal or circulation pins the parameters down better), and the first
+    start's coordinates spread by `START_SPREAD` (relative; absolute for coordinates at 0), drawn from a fixed
+    seed and kept inside the bounds, with the usual first horizon. Spread points where a run fails are skipped."""
     rng = np.random.default_rng(seed)
-    out = []
+    out: list[tuple[np.ndarray, float]] = []
+    shorter = AUTO_FIRST_HORIZON
     for _ in range(4 * count):
         if len(out) == count:
             break
+        if len(out) % 2 == 0:
+            shorter /= 2.0
+            out.append((u0.copy(), shorter))
+            continue
         z = np.clip(rng.standard_normal(u0.size), -2.0, 2.0)
         u = u0 + START_SPREAD * z * np.maximum(np.abs(u0), 1.0)
         span = problem.upper - problem.lower
         margin = np.where(np.isfinite(span), 1e-3 * span, 0.0)
         u = np.clip(u, problem.lower + margin, problem.upper - margin)
         if not problem.failed_runs(u):
-            out.append(u)
+            out.append((u, AUTO_FIRST_HORIZON))
     return out
 
