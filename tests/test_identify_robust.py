@@ -259,3 +259,17 @@ def test_residual_driven_horizons_escape_the_false_valley_of_a_whole_run_fit():
     assert grown.verdict is None and 2 * grown.cost / grown.dof < 1.5
     for name, estimate, se in zip(grown.names, grown.estimate, grown.standard_error):
         assert se is not None and abs(estimate - case["truth"][name]) <= 3 * se, (name, estimate, se)
+
+
+def test_further_starts_alternate_a_shorter_opening_with_spread_points():
+    """The further starts: the first point with the first horizon 1/16, a spread point with 1/8, the first point
+    with 1/32; spread points lie inside the bounds and differ from the first."""
+    from fluidroll_env.studies.identify.solve import AUTO_FIRST_HORIZON, starting_points
+
+    problem = problem_module.FitProblem(rich_runs(), TRUTH, FIT, [], {}, IntegratorSettings())
+    u0 = problem.start / problem.scale
+    starts = starting_points(problem, u0, 3)
+    assert [first for _, first in starts] == [AUTO_FIRST_HORIZON / 2, AUTO_FIRST_HORIZON, AUTO_FIRST_HORIZON / 4]
+    assert (starts[0][0] == u0).all() and (starts[2][0] == u0).all()
+    spread = starts[1][0]
+    assert not np.allclose(spread, u0) and (spread > problem.lower).all() and (spread < problem.upper).all()
