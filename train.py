@@ -2,6 +2,8 @@
 
     python train.py                                  # PPO on FluidRoll-v0, the defaults
     python train.py --algo sac -n 200000 --seed 1
+    python train.py --algo tqc                       # or crossq: sb3-contrib's off-policy methods
+    python train.py --preset fast                    # PPO's quickest configuration in wall-clock time
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
     python train.py --params-file fit/params.json           # train on a robot fitted by fluidroll_env.identify
     python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (docs/sweeps.md)
@@ -61,6 +63,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         default=d.conf_file,
         help="hyper-parameter file (default: agents/hyperparams/<algo>.yml)",
     )
+    p.add_argument("--preset", default=d.preset,
+                   help="a named preset of the env: the hyper-parameter file's entry <env>@<preset> (e.g. fast: the "
+                        "quickest to a normalised score of 0.95 in wall-clock time; default: the plain <env> entry, "
+                        "the best final score)")
     p.add_argument("--benchmark-episodes", type=int, default=20, help="episodes of the final benchmark (0: skip it)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")
@@ -125,6 +131,7 @@ def _main(argv=None) -> int:
             device=args.device,
             tensorboard_log=args.tensorboard_log,
             conf_file=args.conf_file,
+            preset=args.preset,
             progress=not args.no_progress,
             verbose=args.verbose,
         )

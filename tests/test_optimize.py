@@ -188,7 +188,7 @@ def test_sqlite_sweep_end_to_end(tmp_path):
     assert [int(r["number"]) for r in rows] == [0, 1, 2]
     assert {r["state"] for r in rows} == {"COMPLETE"}
     assert float(rows[best.number]["value"]) == pytest.approx(best.value)
-    assert {"duration_s", "params_learning_rate", "params_net_arch"} <= set(rows[0])
+    assert {"duration_s", "params_learning_rate", "params_net_width"} <= set(rows[0])
     table = (folder / "trials.md").read_text()
     assert table.count("| COMPLETE |") == 3 and f"Best: trial {best.number}" in table
     for name in ("history.png", "importance.png"):

@@ -17,6 +17,24 @@ FluidRoll-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
+# The `fast` preset (`train.py --preset fast`): many envs of the native vector env and large batches, for the
+# quickest wall-clock time to a normalised score of 0.95. Placeholder until its sweep ends.
+FluidRoll-v0@fast:
+  n_envs: 256
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  n_steps: 32
+  batch_size: 2048
+  n_epochs: 5
+  learning_rate: !!float 1e-3
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
 # The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency).
 FluidRollRandom-v0:
   n_envs: 16

@@ -8,7 +8,8 @@ off-policy algorithms ``noise_type``/``noise_std``. ``lin_<x>`` values of
 ``learning_rate`` and ``clip_range`` are linear schedules from x to 0, and
 ``policy_kwargs`` may be a string such as ``"dict(net_arch=[64, 64])"``, as in
 the zoo. The same files therefore drive ``python train.py`` and
-``python -m rl_zoo3.train``.
+``python -m rl_zoo3.train``. An entry ``<env id>@<name>`` is a named preset of that env
+(``train.py --preset <name>``), which the zoo ignores.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["HyperparamError", "load_hyperparams", "prepare_hyperparams", "parse_key_values", "with_params_file"]
+__all__ = ["HyperparamError", "PRESET_SEPARATOR", "presets", "load_hyperparams",
+           "prepare_hyperparams", "parse_key_values", "with_params_file"]
 
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "frame_stack", "noise_type", "noise_std")
 UNSUPPORTED_KEYS = ("env_wrapper", "callback", "vec_env_wrapper", "normalize_kwargs")
@@ -31,8 +33,21 @@ class HyperparamError(ValueError):
     """A hyper-parameter file or value is malformed; the message names the file or key."""
 
 
-def load_hyperparams(path: str, env_id: str) -> dict:
-    """The entry for ``env_id`` (or ``default``) of the zoo-format YAML file ``path``."""
+PRESET_SEPARATOR = "@"
+"""A preset ``p`` of env id ``e`` is the file's entry ``e@p`` (the zoo reads only the plain ``e``)."""
+
+
+def presets(path: str, env_id: str) -> list[str]:
+    """The names of the presets the hyper-parameter file ``path`` has for ``env_id`` (``<env_id>@<name>`` entries)."""
+    with open(path, encoding="utf-8") as f:
+        table = yaml.safe_load(f) or {}
+    prefix = env_id + PRESET_SEPARATOR
+    return sorted(k[len(prefix):] for k in table if isinstance(k, str) and k.startswith(prefix))
+
+
+def load_hyperparams(path: str, env_id: str, preset: str = "") -> dict:
+    """The entry for ``env_id`` (or ``default``) of the zoo-format YAML file ``path``; with ``preset``,
+    the entry ``<env_id>@<preset>`` (which must exist)."""
     if not os.path.isfile(path):
         raise HyperparamError(f"hyper-parameter file {path} does not exist")
     try:
@@ -47,6 +62,13 @@ def load_hyperparams(path: str, env_id: str) -> dict:
         raise HyperparamError(f"hyper-parameter file {path} cannot be read: {exc}") from None
     if not isinstance(table, dict):
         raise HyperparamError(f"hyper-parameter file {path} must map env ids to settings, got {type(table).__name__}")
+    if preset:
+        key = f"{env_id}{PRESET_SEPARATOR}{preset}"
+        if key not in table:
+            found = presets(path, env_id)
+            raise HyperparamError(f"hyper-parameter file {path} has no preset {preset!r} for {env_id} (no entry "
+                                  f"{key!r}); its presets for {env_id}: {', '.join(found) if found else 'none'}")
+        env_id = key
     entry = table.get(env_id, table.get("default"))
     if entry is None:
         raise HyperparamError(

@@ -90,7 +90,7 @@ class SweepConfig:
     seed: int = 0
     """Seed of every trial's agent and training envs, and of the sampler."""
     n_envs: int = -1
-    """Parallel training envs per trial (-1: the file's n_envs)."""
+    """Parallel training envs per trial (-1: the file's n_envs, except for PPO, whose space searches it)."""
     env_kwargs: dict = field(default_factory=dict)
     """Keyword arguments of the env (override the file's env_kwargs)."""
     hyperparams: dict = field(default_factory=dict)
@@ -101,6 +101,8 @@ class SweepConfig:
     """Evaluation episodes per evaluation."""
     conf_file: str = ""
     """Hyper-parameter file giving the keys not searched (default: agents/hyperparams/<algo>.yml)."""
+    preset: str = ""
+    """The file's entry ``<env>@<preset>`` gives the keys not searched ('' : the plain ``<env>`` entry)."""
     device: str = "cpu"
     """Torch device."""
     verbose: int = 1
@@ -204,7 +206,7 @@ class _Setup:
             raise ValueError(f"--pruner must be median, halving or none, got {config.pruner!r}")
         self.config = config
         self.conf_file = config.conf_file or os.path.join(hyperparams_dir, f"{config.algo}.yml")
-        base = load_hyperparams(self.conf_file, config.env)
+        base = load_hyperparams(self.conf_file, config.env, config.preset)
         base.update(config.hyperparams)
         # Resolve once, so that a malformed file or fixed value fails before any trial.
         prepared = prepare_hyperparams(dict(base), config.algo, source=f"{self.conf_file} [{config.env}]")
@@ -217,6 +219,8 @@ class _Setup:
             base["env_kwargs"] = env_kwargs
         self.base = base
         self.fixed = dict(config.hyperparams)
+        # The spaces that search n_envs (PPO's) do so unless --n-envs or --hyperparams n_envs fixes it.
+        self.space_n_envs = self.n_envs if config.n_envs > 0 or "n_envs" in self.fixed else -1
         self.study_name = config.study_name or default_study_name(config.algo, config.env)
         self.url = storage_url(config, self.study_name)
         self.folder = os.path.join(sweep_folder(config.log_folder, config.algo), _safe_name(self.study_name))
@@ -283,14 +287,15 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
 
     venv = eval_env = None
     try:
-        sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.n_envs)
+        sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.space_n_envs)
         entry = file_entry({**setup.base, **sampled, **setup.fixed})
+        n_envs = int(entry["n_envs"])
         trial.set_user_attr("hyperparams", _json_safe(dict(entry)))
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
         torch.set_num_threads(1)
         env_kwargs = prepared["env_kwargs"]
-        env_seed = training_seed(config.seed, setup.n_envs)
-        venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=env_seed, **env_kwargs)
+        env_seed = training_seed(config.seed, n_envs)
+        venv = make_sb3_env(config.env, num_envs=n_envs, seed=env_seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
@@ -434,9 +439,10 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         log("warning: workers on this storage do not share a lock; together they may run up to one trial "
             "more per worker than --n-trials")
     ended, running = count_trials(study.get_trials(deepcopy=False))
+    envs = setup.n_envs if setup.space_n_envs > 0 or config.algo not in ("ppo", "ppo_lstm") else "searched"
     if config.verbose > 0:
         log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {setup.n_timesteps:,} steps per "
-            f"trial, {setup.n_envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
+            f"trial, {envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
             f"{running} running elsewhere", flush=True)
 
     errors: list = []

@@ -63,15 +63,17 @@ __all__ = [
 
 def algorithm_classes() -> dict:
     """The SB3 classes of the algorithms `train` trains, by name (imports Stable-Baselines3 and sb3-contrib)."""
-    from sb3_contrib import RecurrentPPO
+    from sb3_contrib import TQC, CrossQ, RecurrentPPO
     from stable_baselines3 import A2C, PPO, SAC, TD3
 
-    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ppo_lstm": RecurrentPPO}
+    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ppo_lstm": RecurrentPPO, "tqc": TQC, "crossq": CrossQ}
 
 
-ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
-"""The algorithms `train` trains; ``ppo_lstm`` is sb3-contrib's RecurrentPPO (rl-baselines3-zoo's name)."""
-OFF_POLICY = ("sac", "td3")
+ALGOS = ("ppo", "sac", "tqc", "crossq", "td3", "a2c", "ppo_lstm")
+"""The algorithms `train` trains; ``ppo_lstm`` is sb3-contrib's RecurrentPPO (rl-baselines3-zoo's name), ``tqc``
+and ``crossq`` sb3-contrib's TQC (truncated quantile critics) and CrossQ (batch-normalised critics without target
+networks)."""
+OFF_POLICY = ("sac", "tqc", "crossq", "td3")
 
 
 @dataclass
@@ -79,7 +81,7 @@ class TrainConfig:
     """Options of one training run (the command-line flags of ``train.py``)."""
 
     algo: str = "ppo"
-    """Algorithm: ppo, sac, td3, a2c or ppo_lstm (RecurrentPPO)."""
+    """Algorithm: ppo, sac, tqc, crossq, td3, a2c or ppo_lstm (RecurrentPPO)."""
     env: str = "FluidRoll-v0"
     """A registered FluidRoll env id."""
     n_timesteps: int = -1
@@ -110,6 +112,8 @@ class TrainConfig:
     """TensorBoard log folder ('' for none)."""
     conf_file: str = ""
     """Hyper-parameter file (default: agents/hyperparams/<algo>.yml)."""
+    preset: str = ""
+    """A named preset of the env: the file's entry ``<env>@<preset>`` ('' : the plain ``<env>`` entry)."""
     progress: bool = True
     """Show a progress bar."""
     verbose: int = 1
@@ -295,6 +299,7 @@ _CONTINUE_FLAGS = (
     ("seed", "--seed"), ("n_envs", "--n-envs"), ("log_folder", "-f"), ("eval_freq", "--eval-freq"),
     ("eval_episodes", "--eval-episodes"), ("save_freq", "--save-freq"), ("device", "--device"),
     ("tensorboard_log", "-tb"), ("conf_file", "-conf"), ("verbose", "-v"), ("params_file", "--params-file"),
+    ("preset", "--preset"),
 )
 
 
@@ -376,10 +381,11 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
         raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
     fluidroll_spec(config.env)  # an unknown env id lists the registered ones
     conf_file = config.conf_file or os.path.join(hyperparams_dir, f"{config.algo}.yml")
-    entry = load_hyperparams(conf_file, config.env)
+    entry = load_hyperparams(conf_file, config.env, config.preset)
     entry.update(config.hyperparams)
     saved_hyperparams = OrderedDict((k, entry[k]) for k in sorted(entry))
-    prepared = prepare_hyperparams(entry, config.algo, source=f"{conf_file} [{config.env}]")
+    source = f"{conf_file} [{config.env}{'@' + config.preset if config.preset else ''}]"
+    prepared = prepare_hyperparams(entry, config.algo, source=source)
     n_envs = config.n_envs if config.n_envs > 0 else prepared["n_envs"]
     n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
     env_kwargs = with_params_file({**prepared["env_kwargs"], **config.env_kwargs}, config.params_file)
@@ -440,7 +446,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
                 model = cls(prepared["policy"], venv, seed=config.seed, device=config.device,
                             tensorboard_log=tensorboard, verbose=0, **prepared["algo_kwargs"])
             except (TypeError, ValueError, AssertionError) as exc:
-                raise HyperparamError(f"{conf_file} [{config.env}]: {cls.__name__} rejects the "
+                raise HyperparamError(f"{source}: {cls.__name__} rejects the "
                                       f"hyper-parameters: {_reason(exc)}") from None
             venv.seed(env_seed)  # SB3 seeded the envs with the agent's seed: back to the training range
     except BaseException:

@@ -66,7 +66,8 @@ def train_cell(config: BenchmarkConfig, cell: Cell, settings: dict, log=print) -
         shutil.rmtree(folder)
     command = train_command(config, cell.algo, cell.seed, settings)
     train_config = TrainConfig(
-        algo=cell.algo, env=config.env, n_timesteps=settings["n_timesteps"], seed=cell.seed,
+        algo=settings["algo"], preset=settings["preset"], env=config.env, n_timesteps=settings["n_timesteps"],
+        seed=cell.seed,
         n_envs=settings["n_envs"], env_kwargs=dict(config.env_kwargs), log_folder=os.path.join(config.folder, "runs"),
         eval_freq=settings["eval_freq"], eval_episodes=config.eval_episodes, device=config.device,
         conf_file=settings["conf_file"], progress=False, verbose=0, run_folder=folder,

@@ -8,10 +8,11 @@ import re
 import shlex
 from dataclasses import dataclass, field
 
-from ...train.hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
+from ...train.hyperparams import PRESET_SEPARATOR, HyperparamError, load_hyperparams, prepare_hyperparams
 from ...util.seeds import benchmark_seeds, selection_seeds, training_seed
 
-__all__ = ["BenchmarkConfig", "HYPERPARAMS_DIR", "Cell", "DEFAULT_REFERENCE", "train_command", "validate"]
+__all__ = ["BenchmarkConfig", "HYPERPARAMS_DIR", "Cell", "DEFAULT_REFERENCE", "split_algo", "train_command",
+           "validate"]
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "agents", "hyperparams")
 """The shipped hyper-parameter files (``agents/hyperparams/<algo>.yml`` of the repository)."""
@@ -26,7 +27,8 @@ class BenchmarkConfig:
     env: str = "FluidRoll-v0"
     """A registered FluidRoll env id."""
     algos: tuple[str, ...] = ("ppo", "sac")
-    """Algorithms to train."""
+    """Algorithms to train: names of ``train.py --algo``, each optionally with a preset, ``<algo>@<preset>``
+    (the hyper-parameter file's entry ``<env>@<preset>``, ``train.py --preset``)."""
     seeds: int = 10
     """Training seeds per algorithm: run seeds 0 … seeds − 1."""
     episodes: int = 20
@@ -113,23 +115,36 @@ class Cell:
         raise ValueError(f"not a benchmark cell: {key!r}")
 
 
-def resolved_algorithm(config: BenchmarkConfig, algo: str) -> dict:
-    """The settings every run of ``algo`` trains with: the file's entry, steps, envs, evaluation period."""
+def split_algo(name: str) -> tuple[str, str]:
+    """``(algorithm, preset)`` of an entry of ``--algos``: ``"ppo@fast"`` → ``("ppo", "fast")``, ``"sac"`` →
+    ``("sac", "")``."""
+    algo, _, preset = name.partition(PRESET_SEPARATOR)
+    return algo, preset
+
+
+def resolved_algorithm(config: BenchmarkConfig, name: str) -> dict:
+    """The settings every run of ``name`` (an algorithm, or ``<algo>@<preset>``) trains with: the file's entry,
+    steps, envs, evaluation period."""
+    algo, preset = split_algo(name)
     conf_file = os.path.join(config.hyperparams_folder, f"{algo}.yml")
-    entry = load_hyperparams(conf_file, config.env)
-    prepared = prepare_hyperparams(dict(entry), algo, source=f"{conf_file} [{config.env}]")
+    entry = load_hyperparams(conf_file, config.env, preset)
+    prepared = prepare_hyperparams(dict(entry), algo, source=f"{conf_file} [{config.env}{'@' * bool(preset)}{preset}]")
     n_timesteps = config.n_timesteps if config.n_timesteps > 0 else prepared["n_timesteps"]
     n_envs = config.n_envs if config.n_envs > 0 else prepared["n_envs"]
     training_seed(max(config.seeds - 1, 0), n_envs)  # checks the envs fit the training seed range
     return {"entry": {k: entry[k] for k in sorted(entry)}, "conf_file": os.path.abspath(conf_file),
+            "algo": algo, "preset": preset,
             "n_timesteps": int(n_timesteps), "n_envs": int(n_envs),
             "eval_freq": max(1, int(n_timesteps) // config.eval_points)}
 
 
-def train_command(config: BenchmarkConfig, algo: str, seed: int, settings: dict) -> list[str]:
-    """The ``train.py`` command that trains the same run as cell (``algo``, ``seed``) (into logs/ instead)."""
+def train_command(config: BenchmarkConfig, name: str, seed: int, settings: dict) -> list[str]:
+    """The ``train.py`` command that trains the same run as cell (``name``, ``seed``) (into logs/ instead)."""
+    algo, preset = split_algo(name)
     args = ["python", "train.py", "--algo", algo, "--env", config.env, "--seed", str(seed),
             "--eval-freq", str(settings["eval_freq"]), "--eval-episodes", str(config.eval_episodes)]
+    if preset:
+        args += ["--preset", preset]
     if config.n_timesteps > 0:
         args += ["-n", str(config.n_timesteps)]
     if config.n_envs > 0:
@@ -174,9 +189,10 @@ def validate(config: BenchmarkConfig) -> dict:
     fluidroll_spec(config.env)
     if not config.algos:
         raise ValueError("--algos: name at least one algorithm")
-    unknown = [a for a in config.algos if a not in ALGOS]
+    unknown = [a for a in config.algos if split_algo(a)[0] not in ALGOS or a.endswith(PRESET_SEPARATOR)]
     if unknown or len(set(config.algos)) != len(config.algos):
-        raise HyperparamError(f"--algos {' '.join(config.algos)}: each once, among {', '.join(ALGOS)}")
+        raise HyperparamError(f"--algos {' '.join(config.algos)}: each once, among {', '.join(ALGOS)} (optionally "
+                              "with a preset: <algo>@<preset>)")
     for name in ("seeds", "eval_points"):
         if getattr(config, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")

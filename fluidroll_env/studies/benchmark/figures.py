@@ -74,9 +74,10 @@ def _profiles_figure(results: dict):
 
 
 def _sample_efficiency_figure(results: dict):
-    fig = figure(figsize=(7.5, 4.6), layout="constrained")
-    ax = fig.subplots()
+    fig = figure(figsize=(13, 4.6), layout="constrained")
+    ax, ax_time = fig.subplots(1, 2)
     algos = results["algorithms"]
+    _seconds_panel(ax_time, results)
     lowest, ends = [], []
     for (algo, e), color in zip(algos.items(), _colors(len(algos))):
         curve = e["sample_efficiency"]
@@ -102,6 +103,25 @@ def _sample_efficiency_figure(results: dict):
     ax.set_title(f"{results['env_id']}: IQM score during training, model-selection episodes {sel[0]:,}–{sel[-1]:,}"
                  "\n(bands: 95 % intervals over training seeds)", fontsize=10)
     return fig
+
+
+def _seconds_panel(ax, results: dict) -> None:
+    """Each training seed's score on the model-selection episodes against its wall-clock seconds of training."""
+    algos = results["algorithms"]
+    for (algo, e), color in zip(algos.items(), _colors(len(algos))):
+        for k, run in enumerate(e["runs"]):
+            ax.plot(run["curve"]["seconds"], run["curve"]["score"], color=color, lw=1.0, alpha=0.7,
+                    label=algo if k == 0 else None)
+    for t in THRESHOLDS:
+        ax.axhline(t, color="0.6", lw=0.7, ls=":")
+    lowest = min(min(run["curve"]["score"]) for e in algos.values() for run in e["runs"])
+    ax.set_ylim(max(lowest, -1.0) - 0.05, 1.08)
+    ax.set_xscale("log")
+    ax.set_xlabel("wall-clock seconds of training (evaluations included)")
+    ax.set_ylabel("normalised score, one line per training seed")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("the same evaluations against wall-clock time", fontsize=10)
 
 
 def _time_figure(results: dict):

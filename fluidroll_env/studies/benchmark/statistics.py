@@ -24,7 +24,7 @@ __all__ = ["CONFIDENCE", "THRESHOLDS", "CURVE_REPS", "iqm", "score_summary", "pr
 
 CONFIDENCE = 0.95
 """Coverage of every interval."""
-THRESHOLDS = (0.9, 0.99)
+THRESHOLDS = (0.9, 0.95, 0.99)
 """Normalised scores whose first crossing during training is timed."""
 CURVE_REPS = 2_000
 """Bootstrap resamples of each point of the sample-efficiency curves and the performance profiles."""
