@@ -85,6 +85,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     s.add_argument("--n-startup-trials", type=int, default=5, help="random trials before TPE, and before pruning")
     s.add_argument("--n-evaluations", type=int, default=2,
                    help="evaluations per trial reported to the pruner, the last one after training")
+    s.add_argument("--trial-seconds", type=float, default=0.0,
+                   help="budget of each trial in CPU seconds of training (evaluations spaced in it; -n still caps "
+                        "the steps) instead of -n env steps (0)")
     s.add_argument("--storage", default=argparse.SUPPRESS,
                    help="study storage URL, e.g. postgresql://user:pw@host/db (default: SQLite file "
                         "<log-folder>/<algo>/optuna/<study>.db)")

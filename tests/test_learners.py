@@ -8,6 +8,7 @@ import shlex
 import subprocess
 import sys
 
+import numpy as np
 import optuna
 import pytest
 import yaml
@@ -45,6 +46,10 @@ def test_tqc_and_crossq_train_continue_and_act(tmp_path, algo, cls, net):
     for name in (f"{ENV_ID}.zip", "best_model.zip", "evaluations.npz", "replay_buffer.pkl"):
         assert (run / name).is_file(), name
     assert detect_algorithm(str(run / f"{ENV_ID}.zip")) == algo
+    evaluations = np.load(run / "evaluations.npz")
+    cpu, wall = evaluations["cpu_seconds"], evaluations["seconds"]
+    assert len(cpu) == len(wall) == 2 and np.all(np.diff(cpu) > 0) and np.all(cpu > 0)
+    assert np.all(cpu <= wall * (os.cpu_count() or 1) + 0.5)  # one process's CPU time cannot outrun its cores
     config = yaml.safe_load((run / ENV_ID / "config.yml").read_text())
     assert config["policy_kwargs"] == net and config["learning_starts"] == 100
     proc = train(["--algo", algo, "-i", str(run), "-n", "100", "--eval-freq", "-1", "--benchmark-episodes", "0",
@@ -131,3 +136,34 @@ def test_benchmark_takes_algorithms_with_presets(tmp_path):
         validate(BenchmarkConfig(algos=("ppo@slow",), seeds=1, out=str(tmp_path)))
     with pytest.raises(HyperparamError, match="dqn@fast"):
         validate(BenchmarkConfig(algos=("dqn@fast",), seeds=1, out=str(tmp_path)))
+
+
+def test_time_to_threshold_reports_wall_and_cpu_seconds():
+    """The first evaluation at or above the threshold, with its wall-clock and CPU seconds; None if never."""
+    from fluidroll_env.studies.benchmark.statistics import time_to_threshold
+
+    scores, wall, steps, cpu = [0.5, 0.94, 0.96, 0.99], [10.0, 20.0, 30.0, 40.0], [1, 2, 3, 4], [8.0, 15.0, 22.0, 29.0]
+    assert time_to_threshold(scores, wall, steps, 0.95, cpu) == {"seconds": 30.0, "timesteps": 3, "cpu_seconds": 22.0}
+    assert time_to_threshold(scores, wall, steps, 0.95) == {"seconds": 30.0, "timesteps": 3, "cpu_seconds": None}
+    assert time_to_threshold(scores, wall, steps, 0.995, cpu) is None
+
+
+def test_sweep_with_a_budget_of_cpu_seconds(tmp_path):
+    """--trial-seconds 4 stops every trial after about 4 CPU seconds of training, well before its -n cap of
+    10M steps, and the trials' table names the budget and each trial's steps and CPU seconds."""
+    env = {**os.environ, "MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(
+        [sys.executable, TRAIN, "--optimize", "--n-trials", "2", "--pruner", "none", "-n", "10000000", "--n-envs", "4",
+         "--eval-episodes", "2", "--n-evaluations", "2", "--trial-seconds", "4", "-f", str(tmp_path),
+         "--hyperparams", "n_steps:64", "n_epochs:1"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    study = optuna.load_study(study_name="ppo-FluidRoll-v0",
+                              storage=f"sqlite:///{tmp_path / 'ppo' / 'optuna' / 'ppo-FluidRoll-v0.db'}")
+    assert study.user_attrs["trial_seconds"] == 4
+    for trial in study.trials:
+        assert trial.state == optuna.trial.TrialState.COMPLETE
+        assert 4 <= trial.user_attrs["cpu_seconds"] < 12
+        assert 0 < trial.user_attrs["num_timesteps"] < 10_000_000
+        assert len(trial.intermediate_values) == 2
+    table = (tmp_path / "ppo" / "optuna" / "ppo-FluidRoll-v0" / "trials.md").read_text()
+    assert "4 CPU seconds of training" in table and "CPU s" in table

@@ -179,7 +179,8 @@ def test_sqlite_sweep_end_to_end(tmp_path):
     prepared = prepare_hyperparams(entry, "ppo")
     assert (prepared["n_envs"], prepared["n_timesteps"], prepared["policy"]) == (4, 2048, "MlpPolicy")
     assert isinstance(entry["policy_kwargs"], str) and entry["policy_kwargs"].startswith("dict(")
-    assert entry["learning_rate"] == best.params["learning_rate"]
+    rate = best.params["learning_rate"]
+    assert entry["learning_rate"] == (f"lin_{rate!r}" if best.params["lr_schedule"] == "linear" else rate)
     assert (entry["n_steps"], entry["n_epochs"]) == (128, 2)  # fixed with --hyperparams, not searched
     assert "n_steps" not in best.params
 

@@ -75,7 +75,9 @@ class PeriodicEvaluation(BaseCallback):
     """Evaluates the deterministic policy on the same seeded episodes every ``eval_every`` env steps.
 
     Writes ``evaluations.npz`` atomically (SB3's keys timesteps, results, ep_lengths, plus
-    ``seconds``: wall-clock seconds since training started, evaluations included) and
+    ``seconds``: wall-clock seconds since training started, evaluations included, and
+    ``cpu_seconds``: the CPU seconds of this process over the same span, which other jobs on a
+    shared machine do not inflate) and
     ``best_model.zip``; with observation normalisation, the statistics of the best model's step
     go beside it as `BEST_NORMALIZATION`. With ``final_timesteps``, the evaluation due at or
     after that step is made once training has ended, on the final model (after the last
@@ -99,14 +101,17 @@ class PeriodicEvaluation(BaseCallback):
         self.results: list[list[float]] = []
         self.lengths: list[list[int]] = []
         self.seconds: list[float] = []
+        self.cpu_seconds: list[float] = []
         self.best_mean = -np.inf
         self.last_mean = None
         self._next = None
         self._t0 = time.perf_counter()
+        self._cpu0 = time.process_time()
 
     def _on_training_start(self) -> None:
         self._next = self.num_timesteps + self.eval_every
         self._t0 = time.perf_counter()
+        self._cpu0 = time.process_time()
 
     def _on_step(self) -> bool:
         if self.num_timesteps < self._next:
@@ -139,12 +144,14 @@ class PeriodicEvaluation(BaseCallback):
         self.results.append(list(returns))
         self.lengths.append(list(lengths))
         self.seconds.append(time.perf_counter() - self._t0)
+        self.cpu_seconds.append(time.process_time() - self._cpu0)
         self.logger.record("eval/mean_reward", mean)
         self.logger.record("eval/std_reward", float(np.std(returns)))
         if self.run_dir is not None:
             with atomic_write(os.path.join(self.run_dir, "evaluations.npz"), "wb") as f:
                 np.savez(f, timesteps=np.array(self.timesteps), results=np.array(self.results),
-                         ep_lengths=np.array(self.lengths), seconds=np.array(self.seconds))
+                         ep_lengths=np.array(self.lengths), seconds=np.array(self.seconds),
+                         cpu_seconds=np.array(self.cpu_seconds))
             if mean > self.best_mean:
                 # The statistics first: a best model present means its statistics are too.
                 env = unwrap_vec_normalize(self.model.get_env())  # under the frame stack, if any

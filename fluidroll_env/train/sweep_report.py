@@ -79,6 +79,14 @@ def _duration(trial) -> float | None:
     return (trial.datetime_complete - trial.datetime_start).total_seconds()
 
 
+def _budget(attrs: dict) -> str:
+    """The per-trial budget a study's settings name: env steps, or CPU seconds capped by env steps."""
+    if attrs.get("trial_seconds"):
+        steps = _steps(attrs.get("n_timesteps"))
+        return f"{attrs['trial_seconds']:g} CPU seconds of training (at most {steps} env steps)"
+    return f"{_steps(attrs.get('n_timesteps'))} env steps"
+
+
 def _note(trial, retried_by: dict) -> str:
     parts = []
     if "retry_of" in trial.user_attrs:
@@ -89,6 +97,8 @@ def _note(trial, retried_by: dict) -> str:
         parts.append(f"queued again as #{retried_by[trial.number]}")
     if trial.state.name == "PRUNED" and trial.intermediate_values:
         parts.append(f"pruned after evaluation {max(trial.intermediate_values)}")
+    if "num_timesteps" in trial.user_attrs and "cpu_seconds" in trial.user_attrs:
+        parts.append(f"{trial.user_attrs['num_timesteps']:,} steps in {trial.user_attrs['cpu_seconds']:.0f} CPU s")
     if "error" in trial.user_attrs:
         parts.append(trial.user_attrs["error"])
     return "; ".join(parts)
@@ -152,7 +162,8 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         "",
         f"{algo.upper()} on `{env_id}`: objective = mean return (m, distance rolled) of the deterministic "
         f"policy over {attrs.get('eval_episodes', eval_episodes)} evaluation episodes after "
-        f"{_steps(attrs.get('n_timesteps'))} env steps ({attrs.get('n_envs', '?')} envs); maximised.",
+        f"{_budget(attrs)} ({attrs.get('n_envs', '?')} envs"
+        f"{', or as the trial samples' if 'n_envs' in names else ''}); maximised.",
         "",
         f"Trials: {len(trials)} ({', '.join(f'{v} {k.lower()}' for k, v in counts.items()) or 'none'}); "
         f"{ended} count towards the budget, {running} running.",

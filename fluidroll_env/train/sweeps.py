@@ -119,6 +119,9 @@ class SweepConfig:
     """Trials sampled at random before TPE takes over, and finished before the median pruner prunes."""
     n_evaluations: int = 2
     """Evaluations per trial reported to the pruner, the last one after training (>= 1)."""
+    trial_seconds: float = 0.0
+    """A budget of CPU seconds of training per trial (> 0; the evaluations spaced in it, training also stops at
+    ``n_timesteps``), instead of a budget of env steps (0)."""
     storage: str = ""
     """SQLAlchemy URL of the study ('' : SQLite file in the log folder; a bare path: that SQLite file)."""
     study_name: str = ""
@@ -193,6 +196,8 @@ class _Setup:
         if config.algo not in ALGOS:
             raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
         fluidroll_spec(config.env)  # an unknown env id lists the registered ones, before any file is made
+        if config.trial_seconds < 0:
+            raise ValueError(f"--trial-seconds must be > 0 (or 0: a budget of env steps), got {config.trial_seconds}")
         for name in ("n_trials", "n_jobs", "n_evaluations", "eval_episodes"):
             if getattr(config, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")
@@ -262,12 +267,21 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
 
     class TrialEvaluation(PeriodicEvaluation):
-        """The periodic evaluations before the end of training; the last one runs after it."""
+        """The periodic evaluations before the end of training; the last one runs after it.
+
+        With a budget of CPU seconds they are spaced in CPU time, and training stops when it is spent."""
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= setup.n_timesteps:
                 return True
-            return super()._on_step()
+            if config.trial_seconds <= 0:
+                return super()._on_step()
+            used = time.process_time() - self._cpu0
+            if used >= config.trial_seconds:
+                return False
+            if used >= (len(self.timesteps) + 1) * config.trial_seconds / config.n_evaluations:
+                return self.evaluate()
+            return True
 
     class StopOnRequest(BaseCallback):
         """Stops training once the worker is asked to stop (Ctrl-C, SIGTERM)."""
@@ -307,6 +321,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
             seed=SWEEP_SEEDS.start, run_dir=None, on_result=on_result,
         )
         model.learn(setup.n_timesteps, callback=[evaluation, StopOnRequest()])
+        trial.set_user_attr("cpu_seconds", round(time.process_time() - evaluation._cpu0, 2))
         if setup.stop.is_set():
             trial.set_user_attr("interrupted", True)
             raise TrialInterrupted(f"trial {trial.number} stopped at step {model.num_timesteps:,}")
@@ -351,6 +366,7 @@ def _check_study(study, setup: _Setup, log) -> None:
     """Record the sweep's settings on a new study; refuse a study of another algorithm or env."""
     attrs = study.user_attrs
     mine = {"algo": setup.config.algo, "env": setup.config.env, "n_timesteps": setup.n_timesteps,
+            "trial_seconds": setup.config.trial_seconds,
             "n_envs": setup.n_envs, "fixed": _json_safe(setup.fixed), "eval_episodes": setup.config.eval_episodes}
     if not attrs.get("algo"):
         # "algo" goes last: another worker that sees it sees every other setting too
@@ -361,7 +377,7 @@ def _check_study(study, setup: _Setup, log) -> None:
         if attrs.get(key) != mine[key]:
             raise ValueError(f"study {setup.study_name!r} is a sweep of {attrs.get('algo')} on {attrs.get('env')}, "
                              f"not of {mine['algo']} on {mine['env']}; choose another --study-name")
-    for key in ("n_timesteps", "n_envs", "fixed", "eval_episodes"):
+    for key in ("n_timesteps", "trial_seconds", "n_envs", "fixed", "eval_episodes"):
         if key in attrs and attrs[key] != mine[key]:
             log(f"warning: study {setup.study_name!r} was started with {key} = {attrs[key]!r}, "
                 f"this worker uses {mine[key]!r}")
@@ -439,9 +455,12 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         log("warning: workers on this storage do not share a lock; together they may run up to one trial "
             "more per worker than --n-trials")
     ended, running = count_trials(study.get_trials(deepcopy=False))
+    budget = f"{setup.n_timesteps:,} steps"
+    if config.trial_seconds > 0:
+        budget = f"{config.trial_seconds:g} CPU seconds (at most {setup.n_timesteps:,} steps)"
     envs = setup.n_envs if setup.space_n_envs > 0 or config.algo not in ("ppo", "ppo_lstm") else "searched"
     if config.verbose > 0:
-        log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {setup.n_timesteps:,} steps per "
+        log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {budget} per "
             f"trial, {envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
             f"{running} running elsewhere", flush=True)
 

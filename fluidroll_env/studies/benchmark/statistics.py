@@ -133,9 +133,11 @@ def performance_profiles(scores: dict, taus, reps: int = CURVE_REPS, seed: int =
     return out
 
 
-def time_to_threshold(scores, seconds, timesteps, threshold: float) -> dict | None:
-    """The first evaluation whose normalised score reaches ``threshold``: ``{"seconds", "timesteps"}``, or None."""
-    for score, s, t in zip(scores, seconds, timesteps):
+def time_to_threshold(scores, seconds, timesteps, threshold: float, cpu_seconds=None) -> dict | None:
+    """The first evaluation whose normalised score reaches ``threshold``: ``{"seconds", "timesteps", "cpu_seconds"}``
+    (wall-clock and CPU seconds of the training process since it started; CPU None where not recorded), or None."""
+    cpu = [None] * len(scores) if cpu_seconds is None else cpu_seconds
+    for score, s, t, c in zip(scores, seconds, timesteps, cpu):
         if score is not None and score >= threshold:
-            return {"seconds": float(s), "timesteps": int(t)}
+            return {"seconds": float(s), "timesteps": int(t), "cpu_seconds": None if c is None else float(c)}
     return None
