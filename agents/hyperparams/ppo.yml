@@ -17,23 +17,26 @@ FluidRoll-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
-# The `fast` preset (`train.py --preset fast`): many envs of the native vector env and large batches, for the
-# quickest wall-clock time to a normalised score of 0.95. Placeholder until its sweep ends.
+# The `fast` preset (`train.py --preset fast`): 256 envs of the native vector env, rollouts of 8,192 steps in
+# two mini-batches of 4,096, for the wall-clock regime. Chosen by the sweep ppo-FluidRoll-v0-fast-30cpus
+# (docs/sweeps.md): its best of 8 trials after 30 CPU seconds of training each (7.393 m on the sweep's
+# episodes; 930,560 steps in those 30 s). n_timesteps is not the sweep's: the run goes on to 3M steps.
 FluidRoll-v0@fast:
   n_envs: 256
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
   n_steps: 32
-  batch_size: 2048
+  batch_size: 4096
   n_epochs: 5
   learning_rate: !!float 1e-3
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.0
+  ent_coef: !!float 1e-8
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+  use_sde: false
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-0.5)"
 
 # The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency).
 FluidRollRandom-v0:

@@ -89,6 +89,8 @@ def _budget(attrs: dict) -> str:
 
 def _note(trial, retried_by: dict) -> str:
     parts = []
+    if "enqueued" in trial.user_attrs:  # parameters queued by hand (optuna's Study.enqueue_trial)
+        parts.append(f"enqueued: {trial.user_attrs['enqueued']}")
     if "retry_of" in trial.user_attrs:
         parts.append(f"retry of #{trial.user_attrs['retry_of']}")
     if trial.user_attrs.get("interrupted"):
@@ -220,13 +222,18 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         entry = best.user_attrs.get("hyperparams")
         if entry:
             steps = entry.get("n_timesteps", attrs.get("n_timesteps"))
+            after = f"{int(steps):,} steps"
+            if attrs.get("trial_seconds") and "num_timesteps" in best.user_attrs:
+                after = (f"{attrs['trial_seconds']:g} CPU seconds of training, "
+                         f"{best.user_attrs['num_timesteps']:,} steps")
+            key = env_id + (f"@{attrs['preset']}" if attrs.get("preset") else "")
             comment = (
                 f"# Best trial of the sweep {study.study_name}: trial {best.number}, mean return {best.value:.4f} m\n"
-                f"# ({attrs.get('eval_episodes', eval_episodes)} deterministic episodes after {int(steps):,} steps; "
+                f"# ({attrs.get('eval_episodes', eval_episodes)} deterministic episodes after {after}; "
                 f"{len(complete)} of {len(trials)} trials complete).\n"
-                f"# Paste into agents/hyperparams/{algo}.yml in place of its {env_id} entry.\n"
+                f"# Paste into agents/hyperparams/{algo}.yml in place of its {key} entry.\n"
             )
-            body = {_Key(env_id): {_Key(k): v for k, v in file_entry(entry).items()}}
+            body = {_Key(key): {_Key(k): v for k, v in file_entry(entry).items()}}
             text = comment + yaml.dump(body, Dumper=_Dumper, sort_keys=False,
                                        default_flow_style=None, width=1000)
             paths["yml"] = os.path.join(folder, "best_hyperparams.yml")

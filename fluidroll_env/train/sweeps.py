@@ -366,7 +366,7 @@ def _check_study(study, setup: _Setup, log) -> None:
     """Record the sweep's settings on a new study; refuse a study of another algorithm or env."""
     attrs = study.user_attrs
     mine = {"algo": setup.config.algo, "env": setup.config.env, "n_timesteps": setup.n_timesteps,
-            "trial_seconds": setup.config.trial_seconds,
+            "trial_seconds": setup.config.trial_seconds, "preset": setup.config.preset,
             "n_envs": setup.n_envs, "fixed": _json_safe(setup.fixed), "eval_episodes": setup.config.eval_episodes}
     if not attrs.get("algo"):
         # "algo" goes last: another worker that sees it sees every other setting too
