@@ -79,8 +79,18 @@ def _duration(trial) -> float | None:
     return (trial.datetime_complete - trial.datetime_start).total_seconds()
 
 
+def _budget(attrs: dict) -> str:
+    """The per-trial budget a study's settings name: env steps, or CPU seconds capped by env steps."""
+    if attrs.get("trial_seconds"):
+        steps = _steps(attrs.get("n_timesteps"))
+        return f"{attrs['trial_seconds']:g} CPU seconds of training (at most {steps} env steps)"
+    return f"{_steps(attrs.get('n_timesteps'))} env steps"
+
+
 def _note(trial, retried_by: dict) -> str:
     parts = []
+    if "enqueued" in trial.user_attrs:  # parameters queued by hand (optuna's Study.enqueue_trial)
+        parts.append(f"enqueued: {trial.user_attrs['enqueued']}")
     if "retry_of" in trial.user_attrs:
         parts.append(f"retry of #{trial.user_attrs['retry_of']}")
     if trial.user_attrs.get("interrupted"):
@@ -89,6 +99,8 @@ def _note(trial, retried_by: dict) -> str:
         parts.append(f"queued again as #{retried_by[trial.number]}")
     if trial.state.name == "PRUNED" and trial.intermediate_values:
         parts.append(f"pruned after evaluation {max(trial.intermediate_values)}")
+    if "num_timesteps" in trial.user_attrs and "cpu_seconds" in trial.user_attrs:
+        parts.append(f"{trial.user_attrs['num_timesteps']:,} steps in {trial.user_attrs['cpu_seconds']:.0f} CPU s")
     if "error" in trial.user_attrs:
         parts.append(trial.user_attrs["error"])
     return "; ".join(parts)
@@ -152,7 +164,8 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         "",
         f"{algo.upper()} on `{env_id}`: objective = mean return (m, distance rolled) of the deterministic "
         f"policy over {attrs.get('eval_episodes', eval_episodes)} evaluation episodes after "
-        f"{_steps(attrs.get('n_timesteps'))} env steps ({attrs.get('n_envs', '?')} envs); maximised.",
+        f"{_budget(attrs)} ({attrs.get('n_envs', '?')} envs"
+        f"{', or as the trial samples' if 'n_envs' in names else ''}); maximised.",
         "",
         f"Trials: {len(trials)} ({', '.join(f'{v} {k.lower()}' for k, v in counts.items()) or 'none'}); "
         f"{ended} count towards the budget, {running} running.",
@@ -209,13 +222,18 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         entry = best.user_attrs.get("hyperparams")
         if entry:
             steps = entry.get("n_timesteps", attrs.get("n_timesteps"))
+            after = f"{int(steps):,} steps"
+            if attrs.get("trial_seconds") and "num_timesteps" in best.user_attrs:
+                after = (f"{attrs['trial_seconds']:g} CPU seconds of training, "
+                         f"{best.user_attrs['num_timesteps']:,} steps")
+            key = env_id + (f"@{attrs['preset']}" if attrs.get("preset") else "")
             comment = (
                 f"# Best trial of the sweep {study.study_name}: trial {best.number}, mean return {best.value:.4f} m\n"
-                f"# ({attrs.get('eval_episodes', eval_episodes)} deterministic episodes after {int(steps):,} steps; "
+                f"# ({attrs.get('eval_episodes', eval_episodes)} deterministic episodes after {after}; "
                 f"{len(complete)} of {len(trials)} trials complete).\n"
-                f"# Paste into agents/hyperparams/{algo}.yml in place of its {env_id} entry.\n"
+                f"# Paste into agents/hyperparams/{algo}.yml in place of its {key} entry.\n"
             )
-            body = {_Key(env_id): {_Key(k): v for k, v in file_entry(entry).items()}}
+            body = {_Key(key): {_Key(k): v for k, v in file_entry(entry).items()}}
             text = comment + yaml.dump(body, Dumper=_Dumper, sort_keys=False,
                                        default_flow_style=None, width=1000)
             paths["yml"] = os.path.join(folder, "best_hyperparams.yml")

@@ -90,7 +90,7 @@ class SweepConfig:
     seed: int = 0
     """Seed of every trial's agent and training envs, and of the sampler."""
     n_envs: int = -1
-    """Parallel training envs per trial (-1: the file's n_envs)."""
+    """Parallel training envs per trial (-1: the file's n_envs, except for PPO, whose space searches it)."""
     env_kwargs: dict = field(default_factory=dict)
     """Keyword arguments of the env (override the file's env_kwargs)."""
     hyperparams: dict = field(default_factory=dict)
@@ -101,6 +101,8 @@ class SweepConfig:
     """Evaluation episodes per evaluation."""
     conf_file: str = ""
     """Hyper-parameter file giving the keys not searched (default: agents/hyperparams/<algo>.yml)."""
+    preset: str = ""
+    """The file's entry ``<env>@<preset>`` gives the keys not searched ('' : the plain ``<env>`` entry)."""
     device: str = "cpu"
     """Torch device."""
     verbose: int = 1
@@ -117,6 +119,9 @@ class SweepConfig:
     """Trials sampled at random before TPE takes over, and finished before the median pruner prunes."""
     n_evaluations: int = 2
     """Evaluations per trial reported to the pruner, the last one after training (>= 1)."""
+    trial_seconds: float = 0.0
+    """A budget of CPU seconds of training per trial (> 0; the evaluations spaced in it, training also stops at
+    ``n_timesteps``), instead of a budget of env steps (0)."""
     storage: str = ""
     """SQLAlchemy URL of the study ('' : SQLite file in the log folder; a bare path: that SQLite file)."""
     study_name: str = ""
@@ -191,6 +196,8 @@ class _Setup:
         if config.algo not in ALGOS:
             raise HyperparamError(f"unknown algorithm {config.algo!r}; choose one of {', '.join(ALGOS)}")
         fluidroll_spec(config.env)  # an unknown env id lists the registered ones, before any file is made
+        if config.trial_seconds < 0:
+            raise ValueError(f"--trial-seconds must be > 0 (or 0: a budget of env steps), got {config.trial_seconds}")
         for name in ("n_trials", "n_jobs", "n_evaluations", "eval_episodes"):
             if getattr(config, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")
@@ -204,7 +211,7 @@ class _Setup:
             raise ValueError(f"--pruner must be median, halving or none, got {config.pruner!r}")
         self.config = config
         self.conf_file = config.conf_file or os.path.join(hyperparams_dir, f"{config.algo}.yml")
-        base = load_hyperparams(self.conf_file, config.env)
+        base = load_hyperparams(self.conf_file, config.env, config.preset)
         base.update(config.hyperparams)
         # Resolve once, so that a malformed file or fixed value fails before any trial.
         prepared = prepare_hyperparams(dict(base), config.algo, source=f"{self.conf_file} [{config.env}]")
@@ -217,6 +224,8 @@ class _Setup:
             base["env_kwargs"] = env_kwargs
         self.base = base
         self.fixed = dict(config.hyperparams)
+        # The spaces that search n_envs (PPO's) do so unless --n-envs or --hyperparams n_envs fixes it.
+        self.space_n_envs = self.n_envs if config.n_envs > 0 or "n_envs" in self.fixed else -1
         self.study_name = config.study_name or default_study_name(config.algo, config.env)
         self.url = storage_url(config, self.study_name)
         self.folder = os.path.join(sweep_folder(config.log_folder, config.algo), _safe_name(self.study_name))
@@ -258,12 +267,21 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
 
     class TrialEvaluation(PeriodicEvaluation):
-        """The periodic evaluations before the end of training; the last one runs after it."""
+        """The periodic evaluations before the end of training; the last one runs after it.
+
+        With a budget of CPU seconds they are spaced in CPU time, and training stops when it is spent."""
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= setup.n_timesteps:
                 return True
-            return super()._on_step()
+            if config.trial_seconds <= 0:
+                return super()._on_step()
+            used = time.process_time() - self._cpu0
+            if used >= config.trial_seconds:
+                return False
+            if used >= (len(self.timesteps) + 1) * config.trial_seconds / config.n_evaluations:
+                return self.evaluate()
+            return True
 
     class StopOnRequest(BaseCallback):
         """Stops training once the worker is asked to stop (Ctrl-C, SIGTERM)."""
@@ -283,14 +301,15 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
 
     venv = eval_env = None
     try:
-        sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.n_envs)
+        sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.space_n_envs)
         entry = file_entry({**setup.base, **sampled, **setup.fixed})
+        n_envs = int(entry["n_envs"])
         trial.set_user_attr("hyperparams", _json_safe(dict(entry)))
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
         torch.set_num_threads(1)
         env_kwargs = prepared["env_kwargs"]
-        env_seed = training_seed(config.seed, setup.n_envs)
-        venv = make_sb3_env(config.env, num_envs=setup.n_envs, seed=env_seed, **env_kwargs)
+        env_seed = training_seed(config.seed, n_envs)
+        venv = make_sb3_env(config.env, num_envs=n_envs, seed=env_seed, **env_kwargs)
         eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
@@ -302,6 +321,7 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
             seed=SWEEP_SEEDS.start, run_dir=None, on_result=on_result,
         )
         model.learn(setup.n_timesteps, callback=[evaluation, StopOnRequest()])
+        trial.set_user_attr("cpu_seconds", round(time.process_time() - evaluation._cpu0, 2))
         if setup.stop.is_set():
             trial.set_user_attr("interrupted", True)
             raise TrialInterrupted(f"trial {trial.number} stopped at step {model.num_timesteps:,}")
@@ -346,6 +366,7 @@ def _check_study(study, setup: _Setup, log) -> None:
     """Record the sweep's settings on a new study; refuse a study of another algorithm or env."""
     attrs = study.user_attrs
     mine = {"algo": setup.config.algo, "env": setup.config.env, "n_timesteps": setup.n_timesteps,
+            "trial_seconds": setup.config.trial_seconds, "preset": setup.config.preset,
             "n_envs": setup.n_envs, "fixed": _json_safe(setup.fixed), "eval_episodes": setup.config.eval_episodes}
     if not attrs.get("algo"):
         # "algo" goes last: another worker that sees it sees every other setting too
@@ -356,7 +377,7 @@ def _check_study(study, setup: _Setup, log) -> None:
         if attrs.get(key) != mine[key]:
             raise ValueError(f"study {setup.study_name!r} is a sweep of {attrs.get('algo')} on {attrs.get('env')}, "
                              f"not of {mine['algo']} on {mine['env']}; choose another --study-name")
-    for key in ("n_timesteps", "n_envs", "fixed", "eval_episodes"):
+    for key in ("n_timesteps", "trial_seconds", "n_envs", "fixed", "eval_episodes"):
         if key in attrs and attrs[key] != mine[key]:
             log(f"warning: study {setup.study_name!r} was started with {key} = {attrs[key]!r}, "
                 f"this worker uses {mine[key]!r}")
@@ -434,9 +455,13 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         log("warning: workers on this storage do not share a lock; together they may run up to one trial "
             "more per worker than --n-trials")
     ended, running = count_trials(study.get_trials(deepcopy=False))
+    budget = f"{setup.n_timesteps:,} steps"
+    if config.trial_seconds > 0:
+        budget = f"{config.trial_seconds:g} CPU seconds (at most {setup.n_timesteps:,} steps)"
+    envs = setup.n_envs if setup.space_n_envs > 0 or config.algo not in ("ppo", "ppo_lstm") else "searched"
     if config.verbose > 0:
-        log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {setup.n_timesteps:,} steps per "
-            f"trial, {setup.n_envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
+        log(f"Sweep {setup.study_name!r} ({config.algo.upper()} on {config.env}, {budget} per "
+            f"trial, {envs} envs) in {masked_url(setup.url)}: {ended} of {config.n_trials} trials ended, "
             f"{running} running elsewhere", flush=True)
 
     errors: list = []

@@ -24,7 +24,7 @@ __all__ = ["CONFIDENCE", "THRESHOLDS", "CURVE_REPS", "iqm", "score_summary", "pr
 
 CONFIDENCE = 0.95
 """Coverage of every interval."""
-THRESHOLDS = (0.9, 0.99)
+THRESHOLDS = (0.9, 0.95, 0.99)
 """Normalised scores whose first crossing during training is timed."""
 CURVE_REPS = 2_000
 """Bootstrap resamples of each point of the sample-efficiency curves and the performance profiles."""
@@ -133,9 +133,11 @@ def performance_profiles(scores: dict, taus, reps: int = CURVE_REPS, seed: int =
     return out
 
 
-def time_to_threshold(scores, seconds, timesteps, threshold: float) -> dict | None:
-    """The first evaluation whose normalised score reaches ``threshold``: ``{"seconds", "timesteps"}``, or None."""
-    for score, s, t in zip(scores, seconds, timesteps):
+def time_to_threshold(scores, seconds, timesteps, threshold: float, cpu_seconds=None) -> dict | None:
+    """The first evaluation whose normalised score reaches ``threshold``: ``{"seconds", "timesteps", "cpu_seconds"}``
+    (wall-clock and CPU seconds of the training process since it started; CPU None where not recorded), or None."""
+    cpu = [None] * len(scores) if cpu_seconds is None else cpu_seconds
+    for score, s, t, c in zip(scores, seconds, timesteps, cpu):
         if score is not None and score >= threshold:
-            return {"seconds": float(s), "timesteps": int(t)}
+            return {"seconds": float(s), "timesteps": int(t), "cpu_seconds": None if c is None else float(c)}
     return None
