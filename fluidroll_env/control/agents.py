@@ -45,10 +45,12 @@ def detect_algorithm(path: str) -> str:
         raise ValueError(f"{path} is not a Stable-Baselines3 model file, or not all of one (truncated or foreign?): "
                          f"{type(exc).__name__}: {exc}") from None
     module = str((data.get("policy_class") or {}).get("__module__", ""))
-    if module.startswith("sb3_contrib.") and "recurrent" in module:
+    if (module.startswith("sb3_contrib.") or module.startswith("fluidroll_env.")) and "recurrent" in module:
         return "ppo_lstm"  # RecurrentPPO, the only recurrent algorithm, named as in rl-baselines3-zoo
     parts = module.split(".")
     algo = parts[1] if len(parts) >= 3 and parts[-1] == "policies" else "common"
+    if module.startswith("fluidroll_env."):  # the package's own actor-critic policies (`control.policies`)
+        algo = "common"
     if algo == "common":
         if "clip_range" in data:
             return "ppo"
@@ -252,28 +254,57 @@ class SB3Agent(Controller):
                 raise ValueError(f"normalisation statistics {self.source['normalization']} cannot be loaded "
                                  f"(truncated or foreign?): {type(exc).__name__}: {exc}") from None
         self.name = name or path
+        self._privileged_parts(model_path)
         self.recurrent = self.algo == "ppo_lstm"
         self.n_stack = 1
         self._history = None
         self._state = None
         self._episode_start = True
 
+    def _privileged_parts(self, model_path: str) -> None:
+        """What the policy needs beside the observation: a privileged critic's part (never read by the actor:
+        zeros at run time) and a residual policy's classical controller, both named in the model file."""
+        from gymnasium import spaces
+
+        space = self.model.observation_space
+        self.privileged = isinstance(space, spaces.Dict)
+        self.actor_space = space
+        self._critic = None
+        if self.privileged:
+            from ..envs.privileged import ACTOR, CRITIC
+
+            if set(space.spaces) != {ACTOR, CRITIC}:
+                raise ValueError(f"{model_path} observes a Dict {sorted(space.spaces)}; FluidRoll's agents observe a "
+                                 f"Box or the privileged Dict ({ACTOR!r}, {CRITIC!r})")
+            self.actor_space = space[ACTOR]
+            self._critic = np.zeros(space[CRITIC].shape, dtype=np.float32)  # the actor never reads it
+        self.residual = None
+        spec = getattr(self.model.policy, "residual", None)
+        if spec is not None:
+            from .residual import ResidualDriver
+
+            self.residual = ResidualDriver(spec, self.model.policy.residual_scale)
+
     def prepare(self, env, seeds) -> None:
         self._check(env)
 
     def _check(self, env) -> None:
         """The model's spaces against the env's; sets ``n_stack``, the number of observations it sees at once."""
-        space, want = self.model.observation_space, env.observation_space
+        space, want = self.actor_space, env.observation_space
         have = space.shape
-        if have == want.shape:
+        low = want.low
+        if self.residual is not None:  # the controller's command (and estimate) after the env's observation
+            low = np.concatenate([want.low, np.full(self.residual.feature_size(env), -10.0, dtype=np.float32)])
+        if have == low.shape:
             self.n_stack = 1
-        elif len(have) == len(want.shape) == 1 and have[0] % want.shape[0] == 0 and any(
-                np.array_equal(space.low, spread(want.low, have[0] // want.shape[0]))
+        elif len(have) == len(low.shape) == 1 and have[0] % low.shape[0] == 0 and any(
+                np.array_equal(space.low, spread(low, have[0] // low.shape[0]))
                 for spread in (np.repeat, np.tile)):
             # VecFrameStack: k observations side by side, oldest first (its space's bounds are np.repeat's)
-            self.n_stack = have[0] // want.shape[0]
+            self.n_stack = have[0] // low.shape[0]
         else:
-            raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want.shape}")
+            extra = " (with the residual controller's entries)" if self.residual is not None else ""
+            raise ValueError(f"agent {self.name!r} observes shape {have}, the env gives {want.shape}{extra}")
         if self.model.action_space.shape != env.action_space.shape:
             raise ValueError(f"agent {self.name!r} acts with shape {self.model.action_space.shape}, "
                              f"the env takes {env.action_space.shape}")
@@ -281,6 +312,8 @@ class SB3Agent(Controller):
     def reset(self, env) -> None:
         super().reset(env)
         self._check(env)
+        if self.residual is not None:
+            self.residual.reset(env)
         self._history = None
         self._state = None
         self._episode_start = True
@@ -298,9 +331,21 @@ class SB3Agent(Controller):
         return self._history.copy()
 
     def act(self, obs, info):
+        if self.residual is not None:  # the classical command first, on the raw observation
+            _, features = self.residual.base(obs, info)
+            obs = np.concatenate([np.asarray(obs, dtype=np.float32), features])
         if self.normalization is not None:
-            obs = self.normalization.normalize_obs(obs).astype(np.float32)
+            if self.privileged:
+                from ..envs.privileged import ACTOR, CRITIC
+
+                obs = self.normalization.normalize_obs({ACTOR: obs, CRITIC: self._critic})[ACTOR].astype(np.float32)
+            else:
+                obs = self.normalization.normalize_obs(obs).astype(np.float32)
         seen = self.observation(obs)  # the frame stack sits outside the normalisation, as in training
+        if self.privileged:
+            from ..envs.privileged import ACTOR, CRITIC
+
+            seen = {ACTOR: seen, CRITIC: self._critic}
         if self.recurrent:
             action, self._state = self.model.predict(seen, state=self._state,
                                                      episode_start=np.array([self._episode_start]),
@@ -308,10 +353,15 @@ class SB3Agent(Controller):
             self._episode_start = False
         else:
             action, _ = self.model.predict(seen, deterministic=True)
+        if self.residual is not None:
+            return self.residual.issue(action)
         return np.asarray(action, dtype=np.float32).reshape(1)
 
     def details(self) -> dict:
         return {"algo": self.algo, "model": self.source["model"], "run_dir": self.source["run_dir"],
                 "trained_env_id": self.source["env_id"], "trained_env_kwargs": self.source["env_kwargs"],
                 "normalization": self.source["normalization"], "num_timesteps": int(self.model.num_timesteps),
-                "frame_stack": self.n_stack, "recurrent": self.recurrent}
+                "frame_stack": self.n_stack, "recurrent": self.recurrent, "privileged_critic": self.privileged,
+                "residual": None if self.residual is None else self.residual.spec,
+                "residual_scale": None if self.residual is None else self.residual.scale,
+                "needs_estimator": self.residual is not None and self.residual.estimates()}

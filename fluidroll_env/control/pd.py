@@ -196,6 +196,11 @@ class PDController(Controller):
         self._last_action = action
         return action
 
+    def issued(self, action) -> None:
+        """Record ``action`` as the command actually sent this step, where something changed the law's own
+        (a residual policy, `fluidroll_env.control.residual`): the estimator predicts with it."""
+        self._last_action = np.asarray(action, dtype=np.float32).reshape(1)
+
     def details(self) -> dict:
         out = {"task": getattr(self.task, "name", None), "kp_mNm_per_rad": self.kp * 1e3,
                "kd_mNm_s_per_rad": self.kd * 1e3, "source": self.source}

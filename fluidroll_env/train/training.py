@@ -54,6 +54,7 @@ import yaml
 from ..util.atomic import atomic_save, write_json, write_text
 from ..util.seeds import SELECTION_SEEDS, selection_seeds, training_seed
 from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams, with_params_file
+from .wrappers import resolve_policy
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "continue_command",
@@ -318,16 +319,28 @@ def continue_command(config: TrainConfig, model_path: str, n_timesteps: int, scr
     return shlex.join(args)
 
 
-def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict):
-    """The training and evaluation envs; bad env keyword arguments raise a one-line ``ValueError``."""
-    from ..envs.sb3 import make_sb3_env
+def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict, needs: dict | None = None):
+    """The training and evaluation envs, as the policy sees them (`wrap_for_policy`); bad env keyword
+    arguments raise a one-line ``ValueError``."""
+    from stable_baselines3.common.vec_env import VecMonitor
 
+    from ..envs.sb3 import make_sb3_env
+    from .wrappers import wrap_for_policy
+
+    needs = needs or {"privileged": False, "residual": None, "scale": 0.0}
     try:
         venv = make_sb3_env(config.env, num_envs=n_envs, seed=training_seed(config.seed, n_envs), monitor=False,
                             **env_kwargs)
-        eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=True, **env_kwargs)
+        eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=False, **env_kwargs)
     except TypeError as exc:
         raise ValueError(f"--env-kwargs {env_kwargs}: {exc}") from None
+    try:
+        venv = wrap_for_policy(venv, needs, training_seed(config.seed, n_envs))
+        eval_env = VecMonitor(wrap_for_policy(eval_env, needs, SELECTION_SEEDS.start))
+    except ValueError as exc:
+        venv.close()
+        eval_env.close()
+        raise ValueError(f"{config.env} with this policy: {exc}") from None
     return venv, eval_env
 
 
@@ -392,8 +405,10 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     if continuing:
         path = resolve_trained_agent(config.trained_agent, config.env)
         check_model_file(config.algo, path)
+    policy, needs = resolve_policy(prepared["policy"], config.algo, prepared["algo_kwargs"].get("policy_kwargs"),
+                                   f"{conf_file} [{config.env}]")
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
-    venv, eval_env = _make_envs(config, n_envs, env_kwargs)
+    venv, eval_env = _make_envs(config, n_envs, env_kwargs, needs)
 
     # Everything that can be checked has been: claim the run folder. Should the model still
     # fail to build or load, or a signal arrive, the folder goes again (nothing was trained).
@@ -437,7 +452,7 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
                 print(f"Continuing {path} from step {model.num_timesteps:,}", flush=True)
         else:
             try:
-                model = cls(prepared["policy"], venv, seed=config.seed, device=config.device,
+                model = cls(policy, venv, seed=config.seed, device=config.device,
                             tensorboard_log=tensorboard, verbose=0, **prepared["algo_kwargs"])
             except (TypeError, ValueError, AssertionError) as exc:
                 raise HyperparamError(f"{conf_file} [{config.env}]: {cls.__name__} rejects the "
