@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from ..envs.core import FluidRollCore
 from ..envs.privileged import ACTOR
 from .pd import PDController
+from .pd_spec import make_pd
 from .planning import core_of
 
 __all__ = ["RESIDUAL_KINDS", "check_residual", "combine", "ResidualDriver", "ResidualVecEnv"]
@@ -64,14 +65,10 @@ class ResidualDriver:
     """
 
     def __init__(self, residual: str, scale: float, seed: int = 0):
-        from .specs import make_controller
-
         check_residual(residual, scale)
         self.spec = residual
-        self.scale = float(scale)
-        self.controller = make_controller(residual, seed=seed)
-        if not isinstance(self.controller, PDController):
-            raise ValueError(f"residual {residual!r} is not a pd controller")
+        self.scale = scale
+        self.controller: PDController = make_pd(residual, seed=seed)
         self._base = 0.0
 
     def estimates(self, env=None) -> bool:

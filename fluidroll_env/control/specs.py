@@ -25,21 +25,16 @@ from __future__ import annotations
 
 import os
 
-from ..envs.registry import TASKS
 from .agents import SB3_ALGOS, SB3Agent
 from .base import ConstantTorque, Controller, PaperExponential, ZeroTorque
 from .external import is_external_spec, load_controller
 from .optimizer import TrajectoryOptimizer
-from .pd import PDController
+from .pd_spec import PD_KINDS, make_pd, pd_gains
+from .pd_spec import parse_options as _options
 from .planning import BestConstantTorque
 from .pump import PumpController
 
 __all__ = ["CONTROLLER_KINDS", "pd_gains", "make_controller"]
-
-
-def pd_gains() -> tuple[str, ...]:
-    """The outer-loop gains of every registered task's classical baseline: the options of ``pd`` besides kp, kd."""
-    return tuple(dict.fromkeys(name for task in TASKS.values() for name in task.baseline_gains))
 
 
 CONTROLLER_KINDS = (
@@ -51,21 +46,6 @@ CONTROLLER_KINDS = (
     "<run folder>", "<module>:<name>", "<file>.py:<name>",
 )
 """The spec forms `make_controller` accepts."""
-
-
-def _options(spec: str, text: str, allowed: dict) -> dict:
-    """Parse ``k=v,k=v`` with each value converted by ``allowed[k]``."""
-    out = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or key not in allowed:
-            raise ValueError(f"controller {spec!r}: bad option {item!r}; options: {', '.join(allowed)}")
-        try:
-            out[key] = allowed[key](value.strip())
-        except ValueError:
-            raise ValueError(f"controller {spec!r}: option {key} has a bad value {value!r}") from None
-    return out
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -106,18 +86,8 @@ def make_controller(spec: str, *, seed: int = 0, progress: bool = False, device:
         except ValueError:
             raise ValueError(f"controller {spec!r}: const needs a torque in mN·m or 'best', got {arg!r}") from None
         return ConstantTorque(value)
-    if kind in ("pd", "pd-estimator", "pd-raw"):
-        allowed = {"kp": float, "kd": float, **dict.fromkeys(pd_gains(), float)}
-        if kind == "pd-estimator":
-            allowed.update(particles=int, seed=int)
-        opts = _options(spec, arg, allowed)
-        renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}
-        source = {"pd": "auto", "pd-estimator": "estimator", "pd-raw": "raw"}[kind]
-        if kind != "pd-raw":  # the estimator's own random numbers
-            opts.setdefault("seed", seed)
-        ctrl = PDController(source=source, **{renamed.get(k, k): v for k, v in opts.items()})
-        ctrl.name = spec
-        return ctrl
+    if kind in PD_KINDS:
+        return make_pd(spec, seed=seed)
     if kind == "pump":
         opts = _options(spec, arg, {"lean": float, "margin": float, "band": float, "kp": float, "kd": float})
         renamed = {"kp": "kp_mNm", "kd": "kd_mNm"}

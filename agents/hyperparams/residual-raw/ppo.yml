@@ -4,13 +4,13 @@
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/residual-raw/ppo.yml
 FluidRollPrototype-v0:
   n_envs: 16
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'AsymmetricResidualMlpPolicy'
   frame_stack: 2
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -22,12 +22,12 @@ FluidRollPrototype-v0:
 # Any other task: a correction to its pd-raw (tasks that observe their sensors).
 default:
   n_envs: 16
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'ResidualMlpPolicy'
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

@@ -4,13 +4,13 @@
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/residual/ppo.yml
 FluidRollPrototype-v0:
   n_envs: 16
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 2e5
   policy: 'AsymmetricResidualMlpPolicy'
   frame_stack: 2
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -27,7 +27,7 @@ default:
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
