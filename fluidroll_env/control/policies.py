@@ -12,6 +12,8 @@
   (the largest correction, as a fraction of the full command) are saved in the model file, so the
   model alone says what it needs at run time.
 * `AsymmetricResidualPolicy` (``AsymmetricResidualMlpPolicy``) is both.
+* `TeacherActorCriticPolicy` (``TeacherMlpPolicy``) reads everything, actor included: the privileged
+  teacher of `fluidroll_env.train.distill`, never shipped as a controller.
 
 The recurrent (RecurrentPPO) counterpart is `fluidroll_env.control.recurrent_policies`.
 """
@@ -28,7 +30,7 @@ from torch import nn
 from ..envs.privileged import ACTOR, CRITIC
 
 __all__ = ["PartsExtractor", "AsymmetricMlpExtractor", "AsymmetricActorCriticPolicy", "ResidualActorCriticPolicy",
-           "AsymmetricResidualPolicy", "POLICIES", "check_dict_space", "zero_output"]
+           "AsymmetricResidualPolicy", "TeacherActorCriticPolicy", "POLICIES", "check_dict_space", "zero_output"]
 
 
 def check_dict_space(space, who: str) -> None:
@@ -87,9 +89,12 @@ class AsymmetricActorCriticPolicy(ActorCriticPolicy):
     ``log_std_init`` ...); the feature extractors are its own (`PartsExtractor`), never shared.
     """
 
+    actor_keys: tuple[str, ...] = (ACTOR,)
+    """The parts of the observation the actor reads."""
+
     def __init__(self, observation_space, action_space, lr_schedule, *args, **kwargs):
         check_dict_space(observation_space, type(self).__name__)
-        kwargs.update(features_extractor_class=PartsExtractor, features_extractor_kwargs={"keys": (ACTOR,)},
+        kwargs.update(features_extractor_class=PartsExtractor, features_extractor_kwargs={"keys": self.actor_keys},
                       share_features_extractor=False)
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
@@ -143,6 +148,14 @@ class AsymmetricResidualPolicy(_Residual, AsymmetricActorCriticPolicy):
     """`ResidualActorCriticPolicy` with the privileged critic of `AsymmetricActorCriticPolicy`."""
 
 
+class TeacherActorCriticPolicy(AsymmetricActorCriticPolicy):
+    """A privileged teacher: actor and critic both read both parts (the sensors and the true state, physics,
+    hardware and delay line). Never a robot's controller: `fluidroll_env.train.distill` distils it into a
+    student that reads the sensors only."""
+
+    actor_keys = (ACTOR, CRITIC)
+
+
 POLICIES = {"AsymmetricMlpPolicy": AsymmetricActorCriticPolicy, "ResidualMlpPolicy": ResidualActorCriticPolicy,
-            "AsymmetricResidualMlpPolicy": AsymmetricResidualPolicy}
+            "AsymmetricResidualMlpPolicy": AsymmetricResidualPolicy, "TeacherMlpPolicy": TeacherActorCriticPolicy}
 """The names of these policies in a hyper-parameter file's ``policy``."""

@@ -9,6 +9,8 @@ name                                algorithms         what the training envs be
 ``AsymmetricMlpLstmPolicy``         ppo_lstm           the same, for RecurrentPPO
 ``ResidualMlpPolicy``               ppo, a2c           the residual env of ``policy_kwargs``' ``residual``
 ``AsymmetricResidualMlpPolicy``     ppo, a2c           both
+``TeacherMlpPolicy``                ppo, a2c           the privileged observation, read by the actor too
+                                                       (a teacher for `fluidroll_env.train.distill`)
 ==================================  =================  ===========================================
 
 A residual policy's ``policy_kwargs`` name the classical controller and the largest correction,
@@ -24,7 +26,8 @@ from .hyperparams import HyperparamError
 __all__ = ["POLICY_NAMES", "resolve_policy", "wrap_for_policy"]
 
 POLICY_NAMES = {"AsymmetricMlpPolicy": ("ppo", "a2c"), "ResidualMlpPolicy": ("ppo", "a2c"),
-                "AsymmetricResidualMlpPolicy": ("ppo", "a2c"), "AsymmetricMlpLstmPolicy": ("ppo_lstm",)}
+                "AsymmetricResidualMlpPolicy": ("ppo", "a2c"), "AsymmetricMlpLstmPolicy": ("ppo_lstm",),
+                "TeacherMlpPolicy": ("ppo", "a2c")}
 """FluidRoll's policy names and the algorithms that take each."""
 
 
@@ -50,7 +53,7 @@ def resolve_policy(policy, algo: str, policy_kwargs: dict | None, source: str) -
         from ..control.policies import POLICIES
 
         cls = POLICIES[policy]
-    needs["privileged"] = policy.startswith("Asymmetric")
+    needs["privileged"] = policy.startswith("Asymmetric") or policy == "TeacherMlpPolicy"
     if "Residual" in policy:
         from ..control.residual import check_residual
 

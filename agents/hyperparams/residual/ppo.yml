@@ -4,7 +4,7 @@
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/residual/ppo.yml
 FluidRollPrototype-v0:
   n_envs: 16
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 1e5
   policy: 'AsymmetricResidualMlpPolicy'
   frame_stack: 2
   n_steps: 256

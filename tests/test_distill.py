@@ -1,0 +1,74 @@
+"""Teacher-student distillation (fluidroll_env/train/distill.py): the student learns the teacher's labels, sees the
+sensors only, and is an ordinary PPO agent that evaluate.py replays and train.py fine-tunes."""
+
+import json
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+
+import fluidroll_env  # noqa: F401
+from fluidroll_env.control import make_controller
+from fluidroll_env.envs.sb3 import FluidRollVecEnv
+from fluidroll_env.train.distill import DistillConfig, distill, main
+from fluidroll_env.train.training import TrainConfig, train
+from fluidroll_env.train.wrappers import resolve_policy, wrap_for_policy
+
+ENV = "FluidRollPrototype-v0"
+HYPERPARAMS = os.path.join(os.path.dirname(__file__), "..", "agents", "hyperparams")
+LABEL = 0.37
+
+
+@pytest.fixture(scope="module")
+def teacher(tmp_path_factory):
+    """A teacher whose deterministic action is LABEL on every observation (its mean layer: zero weights, bias)."""
+    cls, needs = resolve_policy("TeacherMlpPolicy", "ppo", {}, "test")
+    model = PPO(cls, wrap_for_policy(FluidRollVecEnv(2, ENV, seed=0), needs, 0), n_steps=8, batch_size=16, seed=0,
+                policy_kwargs=dict(net_arch=[16]))
+    with th.no_grad():
+        model.policy.action_net.weight.zero_()
+        model.policy.action_net.bias.fill_(LABEL)
+    path = str(tmp_path_factory.mktemp("teacher") / "teacher.zip")
+    model.save(path)
+    return path
+
+
+def test_the_student_learns_the_teachers_labels_from_the_sensors_alone(teacher, tmp_path):
+    out = str(tmp_path / "student")
+    config = DistillConfig(teacher=teacher, out=out, n_envs=4, iterations=3, steps_per_iteration=400, epochs=30,
+                           batch_size=64, learning_rate=3e-3, progress=False)
+    result = distill(config)
+    history = json.load(open(os.path.join(out, "distill.json")))["iterations"]
+    assert [h["beta"] for h in history] == [1.0, 0.0, 0.0] and history[-1]["samples"] == 1200
+    agent = make_controller(out)  # evaluate.py's spec: the run folder
+    assert agent.model.observation_space.shape == (36,) and not agent.details()["privileged_critic"]
+    env = gym.make(ENV)
+    obs, info = env.reset(seed=0)
+    agent.reset(env)
+    actions = []
+    for _ in range(60):
+        action = agent.act(obs, info)
+        actions.append(float(action[0]))
+        obs, *_, info = env.step(action)
+    assert agent.n_stack == 4
+    assert np.allclose(actions, LABEL, atol=0.03)  # the teacher's label, read off the sensor history
+    assert result["model_path"].endswith(f"{ENV}.zip")
+    # the optional PPO fine-tune continues it like any PPO run
+    tuned = train(TrainConfig(algo="ppo", env=ENV, trained_agent=out, n_timesteps=512, n_envs=2, eval_freq=-1,
+                              log_folder=str(tmp_path / "logs"), progress=False, verbose=0,
+                              hyperparams={"n_steps": 256, "batch_size": 256, "n_epochs": 1}), HYPERPARAMS)
+    assert tuned["num_timesteps"] >= 512
+
+
+def test_bad_options_and_teachers_are_named(teacher, tmp_path, capsys):
+    assert main(["--teacher", teacher, "--out", str(tmp_path / "a"), "--iterations", "0"]) == 2
+    assert "iterations must be a positive integer" in capsys.readouterr().err
+    assert main(["--teacher", teacher, "--out", str(tmp_path / "b"), "--beta", "1.5"]) == 2
+    assert "beta must lie in [0, 1]" in capsys.readouterr().err
+    plain = PPO("MlpPolicy", FluidRollVecEnv(2, ENV, seed=0), n_steps=8, batch_size=16)
+    plain.save(str(tmp_path / "plain.zip"))
+    assert main(["--teacher", str(tmp_path / "plain.zip"), "--out", str(tmp_path / "c")]) == 2
+    assert "not TeacherMlpPolicy" in capsys.readouterr().err
