@@ -14,6 +14,9 @@ beside it as ``<name>_vecnormalize.pkl``) and ``<name>.json``:
 * ``checkpoint``: the file shipped, ``kind`` ("final" or "best"), its own ``num_timesteps`` (read
   from the model), and for the best checkpoint the model-selection episodes it was chosen on
   (``selected_on``: seeds, mean return, never the test episodes);
+* ``runtime``: what the agent needs beside the model file (stacked observations, a residual
+  policy's classical controller and whether it runs the particle filter; a privileged critic,
+  trained but unused at run time), all read from the model file by evaluate.py's agent;
 * ``evaluation``: the agent and the baselines on the test episodes (seeds 0-19 by default),
   every episode's value of every metric, and ``evaluate_command``, the evaluate.py command that
   prints the same digits.
@@ -121,10 +124,29 @@ def export(run_dir: str, name: str, model: str, episodes: int, baselines: list[s
         "seed_protocol": {"training_seeds": f"sub-env i seeded 1,000,000 + 10,000 × {args.get('seed', 0)} + i",
                           "selection_seeds": "10,000 + j", "test_seeds": "0-99"},
     }
+    record["runtime"] = runtime_record(env_id, record["env_kwargs"], name + ".zip")
     record["evaluation"] = evaluation_record(env_id, record["env_kwargs"], name + ".zip", episodes,
                                              baselines or list(BASELINES))
     write_json(name + ".json", record)
     return record
+
+
+def runtime_record(env_id: str, env_kwargs: dict, path: str) -> dict:
+    """What the agent needs at run time beside the model file, as evaluate.py's agent reads it from the file:
+    the observations it stacks, a residual policy's classical controller (and whether that runs the particle
+    filter), and whether it was trained with a privileged critic (which is not used at run time)."""
+    import gymnasium as gym
+
+    from fluidroll_env.control import SB3Agent
+
+    agent = SB3Agent(path)
+    env = gym.make(env_id, **env_kwargs)
+    agent.reset(env)
+    env.close()
+    d = agent.details()
+    return {"policy": type(agent.model.policy).__name__, "frame_stack": d["frame_stack"], "recurrent": d["recurrent"],
+            "privileged_critic": d["privileged_critic"], "residual": d["residual"],
+            "residual_scale": d["residual_scale"], "needs_estimator": d["needs_estimator"]}
 
 
 def old_protocol(old: dict, seed: int, flag: dict) -> dict:
