@@ -213,6 +213,13 @@ class SB3Agent(Controller):
     ``act`` returns ``model.predict(obs, deterministic=True)``; no normalisation wrapper is
     applied. ``path`` is a model ``.zip`` or a run folder (see `resolve_agent`).
 
+    Two kinds of agents need more than the observation, and the model file says so
+    (`fluidroll_env.control.policies`): one trained with a privileged critic observes a ``Dict``
+    whose ``"critic"`` part its actor never reads, so the agent feeds the actor the env's
+    observation and the critic zeros; a residual policy corrects a classical controller, which
+    the agent builds from the spec saved in the model (``residual``, e.g. ``pd`` with its
+    particle filter) and runs beside it, exactly as training did.
+
     Two kinds of agents remember: one trained on a short history of observations
     (``frame_stack`` in its hyper-parameters: ``VecFrameStack``), whose observation space is
     k env observations side by side, and a recurrent one (``ppo_lstm``, RecurrentPPO), whose
