@@ -74,6 +74,10 @@ def test_shipped_agent_loads_and_acts_on_the_envs_observations(name):
     cls = {"ppo": PPO, "sac": SAC, "ppo_lstm": RecurrentPPO}[record["algo"]]
     model = cls.load(os.path.join(PRETRAINED, name + ".zip"), device="cpu")
     env = gym.make(record["env_id"], **record["env_kwargs"])
+    runtime = record.get("runtime") or {}
+    if runtime.get("privileged_critic") or runtime.get("residual"):
+        _check_runtime_needs(name, record, env)
+        return
     n_stack, rest = divmod(model.observation_space.shape[0], env.observation_space.shape[0])
     assert rest == 0 and n_stack >= 1
     obs, _ = env.reset(seed=0)
@@ -101,3 +105,31 @@ def test_shipped_distance_agents_roll_farther_than_the_best_constant_torque(name
         constant = run_episode(env, ConstantTorque(0.2455), seed=seed).episode_return
         assert ours > 1.2 * constant > 0
         assert np.isfinite(ours)
+
+
+def _check_runtime_needs(name: str, record: dict, env) -> None:
+    """An agent trained with a privileged critic or as a residual policy: what its JSON says it needs at run time
+    is what evaluate.py's agent reads from the model file alone, and it acts validly on gym.make's observations."""
+    agent = make_controller(os.path.join(PRETRAINED, name + ".zip"))
+    obs, info = env.reset(seed=0)
+    agent.reset(env)
+    details = agent.details()
+    runtime = record["runtime"]
+    for key in ("privileged_critic", "residual", "residual_scale", "needs_estimator", "frame_stack"):
+        assert details[key] == runtime[key], f"{name}: {key}"
+    for _ in range(20):
+        action = agent.act(obs, info)
+        assert env.action_space.contains(action)
+        obs, *_, info = env.step(action)
+
+
+def test_prototype_agents_say_what_they_need_at_run_time():
+    """Every shipped prototype agent's JSON names its run-time needs, and a residual policy on pd names the
+    particle filter."""
+    for name in (n for n in AGENTS if "Prototype" in n):
+        record = record_of(name)
+        if "runtime" not in record:  # agents shipped before the record had one: plain policies
+            continue
+        runtime = record["runtime"]
+        assert runtime["needs_estimator"] == (runtime["residual"] is not None
+                                              and runtime["residual"].partition(":")[0] in ("pd", "pd-estimator"))
