@@ -132,7 +132,7 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
                         "details": {"winner": ref["test"]["plan"]["winner"]},
                         "summary": {m: _summary(v) for m, v in ref["test"]["plan"]["episodes"].items()},
                         "episodes": ref["test"]["plan"]["episodes"]})
-    baseline_returns = {spec: _mean_return(baselines["test"][spec]) for spec in BASELINES}
+    baseline_returns = {spec: _mean_return(run) for spec, run in baselines["test"].items()}  # BASELINES first
 
     per_algo = {}
     for algo, settings in algorithms.items():
@@ -164,7 +164,7 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
             mean_returns = metric_means["return"]
             entry[kind]["improvement"] = {
                 spec: probability_of_improvement(mean_returns, [baseline_returns[spec]], reps, seed=2)
-                for spec in BASELINES}
+                for spec in baseline_returns}
         entry["final_minus_best"] = mean_difference(
             [run["final"]["score"] - run["best"]["score"] for run in runs], reps, seed=3)
         timesteps = _common_timesteps([run["curve"]["timesteps"] for run in runs])

@@ -10,7 +10,6 @@ import os
 
 from ...util.atomic import write_json, write_text
 from ..report import jsonable
-from .analysis import BASELINES
 from .statistics import THRESHOLDS
 
 __all__ = ["write_report", "markdown_report", "FILES"]
@@ -92,7 +91,7 @@ def markdown_report(results: dict) -> str:
     lines.append("Rows in backticks have no training seeds: their return is the mean over the test episodes.")
     lines.append("")
     for algo, e in algos.items():
-        for spec in BASELINES:
+        for spec in [c["name"] for c in results["controllers"] if c["name"] in e["final"]["improvement"]]:
             lines.append(f"* {_verdict(algo, spec, e['final']['improvement'][spec])}: "
                          f"P({algo} > {spec}) = {_p(e['final']['improvement'][spec])}.")
     lines += ["", "## Final model against best checkpoint", "",
