@@ -64,6 +64,8 @@ def test_the_student_learns_the_teachers_labels_from_the_sensors_alone(teacher, 
 
 
 def test_bad_options_and_teachers_are_named(teacher, tmp_path, capsys):
+    with pytest.raises(ValueError, match="privileged teacher"):  # never a controller: its actor reads the state
+        make_controller(teacher)
     assert main(["--teacher", teacher, "--out", str(tmp_path / "a"), "--iterations", "0"]) == 2
     assert "iterations must be a positive integer" in capsys.readouterr().err
     assert main(["--teacher", teacher, "--out", str(tmp_path / "b"), "--beta", "1.5"]) == 2

@@ -283,6 +283,9 @@ class SB3Agent(Controller):
             if set(space.spaces) != {ACTOR, CRITIC}:
                 raise ValueError(f"{model_path} observes a Dict {sorted(space.spaces)}; FluidRoll's agents observe a "
                                  f"Box or the privileged Dict ({ACTOR!r}, {CRITIC!r})")
+            if CRITIC in getattr(getattr(self.model.policy, "pi_features_extractor", None), "keys", ()):
+                raise ValueError(f"{model_path} is a privileged teacher (its actor reads the true state): it is not "
+                                 "a controller of the robot; distil it with python -m fluidroll_env.train.distill")
             self.actor_space = space[ACTOR]
             self._critic = np.zeros(space[CRITIC].shape, dtype=np.float32)  # the actor never reads it
         self.residual = None
