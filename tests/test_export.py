@@ -26,7 +26,10 @@ from fluidroll_env.envs.sb3 import make_sb3_env
 
 torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms a batch against 2 ms here)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PRETRAINED = sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
+SHIPPED = sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
+RESIDUAL = [p for p in SHIPPED if (json.load(open(p[:-4] + ".json")).get("runtime") or {}).get("residual")]
+"""Shipped residual policies: the export refuses them (it does not compose a classical controller yet)."""
+PRETRAINED = [p for p in SHIPPED if p not in RESIDUAL]
 TOLERANCE = 1e-5
 
 
@@ -281,3 +284,11 @@ def test_pd_on_the_particle_filter_and_a_task_with_an_outer_loop_are_refused():
         load_policy("pd", "FluidRollSpeed-v0")
     with pytest.raises(ExportError, match="only trained agents and the pd laws"):
         load_policy("const:0.2")
+
+
+@pytest.mark.parametrize("path", RESIDUAL, ids=[os.path.basename(p)[:-4] for p in RESIDUAL])
+def test_a_residual_policy_is_refused_with_a_message_naming_its_base(path, tmp_path):
+    from fluidroll_env.deploy.export.program import ExportError
+
+    with pytest.raises(ExportError, match="residual policy"):
+        export_policy(load_policy(path), str(tmp_path), ("onnx", "c"))

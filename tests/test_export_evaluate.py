@@ -24,7 +24,8 @@ from fluidroll_env.studies.evaluation import evaluate
 torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms a batch against 2 ms here)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 AGENTS = [p for p in sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
-          if json.load(open(p[:-4] + ".json"))["env_id"] in ("FluidRoll-v0", "FluidRollPrototype-v0")]
+          if json.load(open(p[:-4] + ".json"))["env_id"] in ("FluidRoll-v0", "FluidRollPrototype-v0")
+          and not (json.load(open(p[:-4] + ".json")).get("runtime") or {}).get("residual")]  # refused by the export
 
 
 @pytest.mark.parametrize("path", AGENTS, ids=[os.path.basename(p)[:-4] for p in AGENTS])

@@ -318,6 +318,11 @@ def from_sb3(agent, obs_size: int) -> Program:
     that cannot be exported (a non-flat features extractor, a layer without an export, a discrete
     action), naming it.
     """
+    if agent.residual is not None:
+        raise ExportError(f"{agent.name} is a residual policy (a learned correction to {agent.residual.spec!r}); "
+                          "the export does not yet compose the classical controller with the correction: export "
+                          f"the classical controller alone ({agent.residual.spec.partition(':')[0]!r}) or a "
+                          "policy trained without the residual option")
     policy = agent.model.policy
     policy.set_training_mode(False)  # as predict does: batch norm on its running statistics
     algo = agent.algo
