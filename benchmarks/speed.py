@@ -46,16 +46,7 @@ from fluidroll_env.envs.tasks import PitTask
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 import reference  # noqa: E402
-
-
-def action_sequence(steps: int, seed: int = 0) -> np.ndarray:
-    """Episodes of 200 steps alternating a circulating drive (0.7 ± 0.2) and random actions."""
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1.0, 1.0, (steps, 1))
-    episode = np.arange(steps) // 200
-    drive = episode % 2 == 0
-    actions[drive] = 0.7 + 0.2 * rng.uniform(-1.0, 1.0, (int(drive.sum()), 1))
-    return actions.astype(np.float32)
+from speed_worker import action_sequence  # noqa: E402  (the same actions as the side-by-side comparison)
 
 
 def single_env_rate(env, actions: np.ndarray, scale: float = 1.0) -> tuple[float, float]:

@@ -154,10 +154,6 @@ def rk4_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, h_max, p, ter
     h = duration / n
     level = terrain[T_KNOTS] == 0.0  # the flat plane: the slope terms are constants (0, 1, 0)
     ideal = rod[0] == ROD_IDEAL
-    if level and ideal and not check:
-        th_new, thd, ga, gad, passes = rk4_level_ideal(th, thd, ga, gad, rod[1], rod[2], rod[3], drive, stroke, n, h,
-                                                        p)
-        return th_new, thd, ga, gad, x + p[P_BODY_RADIUS] * (th_new - th), passes, 0.0, math.inf
     sector = pipe_sector(th + ga)
     passes = 0
     energy = 0.0
