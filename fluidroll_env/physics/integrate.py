@@ -46,6 +46,7 @@ from .dynamics import (
     as_batch,
     body_derivatives_at,
     contact_force_under,
+    level_derivatives_at,
     normal_force,
     pressure_at_core,
     terrain_rows,
@@ -57,7 +58,8 @@ from .settings import IntegratorSettings
 from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms, slope_terms_near
 
 __all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "rk4_segment",
-           "dopri5_segment", "body_segment", "finish_step", "RK4", "DOPRI5", "LOST_CONTACT", "FAILED"]
+           "dopri5_segment", "body_segment", "advance_level", "advance_segments", "level_end_force",
+           "next_segment", "rod_after", "step_failed", "finish_step", "RK4", "DOPRI5", "LOST_CONTACT", "FAILED"]
 
 RK4, DOPRI5 = 1, 2
 """Method codes of `IntegratorSettings.code` (0 is "auto")."""
@@ -360,6 +362,14 @@ LOST_CONTACT = -2
 
 
 @njit(**KERNEL_OPTIONS)
+def step_failed(th, thd, ga, gad, x, remaining):
+    """Whether a step that ended at (θ, θ̇, γ, γ̇, X) with ``remaining`` s left failed: a non-finite state,
+    a rate beyond `BLOW_UP_RATE`, or time left over."""
+    finite = math.isfinite(th) and math.isfinite(ga) and math.isfinite(x)
+    return not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0
+
+
+@njit(**KERNEL_OPTIONS)
 def finish_step(th, thd, ga, gad, x, remaining, lowest, rod, drive, stroke, p, terrain, check, report, normal):
     """Whether a step that ended at (θ, θ̇, γ, γ̇, X) is accepted: 0, or `FAILED` / `LOST_CONTACT`.
 
@@ -371,8 +381,7 @@ def finish_step(th, thd, ga, gad, x, remaining, lowest, rod, drive, stroke, p, t
     at the end of an accepted step (N) if ``check`` or ``report``, else NaN.
     """
     normal[0] = math.nan
-    finite = math.isfinite(th) and math.isfinite(ga) and math.isfinite(x)
-    if not (finite and abs(thd) < BLOW_UP_RATE and abs(gad) < BLOW_UP_RATE) or remaining > 0.0:
+    if step_failed(th, thd, ga, gad, x, remaining):
         return FAILED
     if check or report:
         pressure, flow, _ = rod_pressure(rod, 0.0, stroke, p)
@@ -381,6 +390,92 @@ def finish_step(th, thd, ga, gad, x, remaining, lowest, rod, drive, stroke, p, t
             return LOST_CONTACT
         normal[0] = end
     return 0
+
+
+@njit(**KERNEL_OPTIONS)
+def next_segment(d, v, s, accel, stroke_length, remaining):
+    """(length (s), whether it ends in a stroke reversal) of the next segment of a step with ``remaining`` s
+    left, the rod at D_L = ``d``, V_L = ``v``, stroke ``s``, accelerating at ``accel`` (m/s²)."""
+    t_rev = stroke_reversal_time(d, v, s, accel, stroke_length)
+    reverses = t_rev <= remaining
+    return (t_rev if reverses else remaining), reverses
+
+
+@njit(**KERNEL_OPTIONS)
+def rod_after(d, v, s, accel, stroke_length, seg, reverses):
+    """(D_L, V_L, s) of the ideal source's rod ``seg`` s into a segment from (``d``, ``v``, ``s``), Eq. (8); at a
+    stroke reversal the cylinder stops at its end and switches cycles."""
+    if reverses:
+        return (stroke_length if s > 0.0 else 0.0), 0.0, -s
+    return min(max(d + v * seg + 0.5 * s * accel * seg * seg, 0.0), stroke_length), v + s * accel * seg, s
+
+
+@njit(inline="always", **KERNEL_OPTIONS)
+def advance_level(th, thd, ga, gad, x, d, v, s, torque, dt, p, h_max):
+    """The flat plane's hot path of `advance_one`, on scalars: the ideal source, RK4, level ground, no
+    contact check; the state as (θ, θ̇, γ, γ̇, X, D_L, V_L, s) in and out, then the top passes and the
+    time left (s; > 0 only if `MAX_SEGMENTS` did not reach ``dt``).
+
+    Each segment is `rk4_level_ideal`, the same operations as `advance_segments` through
+    `rk4_segment`, so the trajectories are bit for bit the same; small and array-free but for
+    the parameter row, so that the step kernel inlines it and keeps the robot in registers.
+    """
+    accel = p[P_ROD_GAIN] * abs(torque)
+    stroke_length = p[P_STROKE_LENGTH]
+    remaining = dt
+    passes = 0
+    for _ in range(MAX_SEGMENTS):
+        if remaining <= 0.0:
+            break
+        seg, reverses = next_segment(d, v, s, accel, stroke_length, remaining)
+        if seg > 0.0:
+            n = max(1, int(math.ceil(seg / h_max - 1e-9)))
+            th_new, thd, ga, gad, k = rk4_level_ideal(th, thd, ga, gad, v, s * accel, torque, torque, s, n,
+                                                       seg / n, p)
+            x = x + p[P_BODY_RADIUS] * (th_new - th)  # X' = R θ̇ on the level plane
+            th = th_new
+            passes += k
+        d, v, s = rod_after(d, v, s, accel, stroke_length, seg, reverses)
+        remaining -= seg
+        if not math.isfinite(thd):
+            break
+    return th, thd, ga, gad, x, d, v, s, passes, remaining
+
+
+@njit(**KERNEL_OPTIONS)
+def advance_segments(th, thd, ga, gad, x, d, v, s, torque, dt, p, terrain, method, h_max, rtol, atol, check):
+    """`advance_level` for any terrain and method (`RK4` or `DOPRI5`), each segment a `body_segment`; also
+    returns the lowest normal force at the substeps (N; +inf unless ``check``)."""
+    accel = p[P_ROD_GAIN] * abs(torque)
+    stroke_length = p[P_STROKE_LENGTH]
+    remaining = dt
+    passes = 0
+    lowest = math.inf
+    for _ in range(MAX_SEGMENTS):
+        if remaining <= 0.0:
+            break
+        seg, reverses = next_segment(d, v, s, accel, stroke_length, remaining)
+        if seg > 0.0:
+            th, thd, ga, gad, x, k, _, low = body_segment(th, thd, ga, gad, x, ideal_rod(v, s * accel, torque),
+                                                          torque, s, seg, method, h_max, rtol, atol, p, terrain,
+                                                          check)
+            passes += k
+            lowest = min(lowest, low)
+        d, v, s = rod_after(d, v, s, accel, stroke_length, seg, reverses)
+        remaining -= seg
+        if not math.isfinite(thd):
+            break
+    return th, thd, ga, gad, x, d, v, s, passes, remaining, lowest
+
+
+@njit(**KERNEL_OPTIONS)
+def level_end_force(th, thd, ga, gad, v, s, torque, p):
+    """(N, cos φ) at the end of an `advance_level` step: the normal force (N) under ``torque`` with the rod at
+    V_L = ``v``, stroke ``s``, and the cosine of the core's angle φ = θ + γ; what `finish_step` computes on
+    level ground, operation for operation."""
+    pressure, flow = pressure_at_core(torque, v, s, p)
+    a, b, c, sn = level_derivatives_at(th, thd, ga, gad, pressure, flow, torque, p)
+    return normal_force(thd, thd + gad, a + b, c, sn, 1.0, 0.0, p), c
 
 
 @njit(**KERNEL_OPTIONS)
@@ -397,49 +492,18 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal
     """
     if method == 0:
         method = DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4
-    accel = p[P_ROD_GAIN] * abs(torque)
-    stroke_length = p[P_STROKE_LENGTH]
     check = terrain[T_CHECK_CONTACT] > 0.5
-    fast = method == RK4 and terrain[T_KNOTS] == 0.0 and not check  # `rk4_segment`'s level, ideal path
-    th, thd, ga, gad = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT]
-    x = state[HORIZONTAL_POSITION]
-    d = state[ROD_POSITION]
-    v = state[ROD_VELOCITY]
-    s = state[STROKE]
-    remaining = dt
-    passes = 0
-    lowest = math.inf
-    for _ in range(MAX_SEGMENTS):
-        if remaining <= 0.0:
-            break
-        t_rev = stroke_reversal_time(d, v, s, accel, stroke_length)
-        reverses = t_rev <= remaining
-        seg = t_rev if reverses else remaining
-        if seg > 0.0 and fast:  # the hot path, without the general segment's dispatch
-            n = max(1, int(math.ceil(seg / h_max - 1e-9)))
-            th_new, thd, ga, gad, k = rk4_level_ideal(th, thd, ga, gad, v, s * accel, torque, torque, s, n,
-                                                       seg / n, p)
-            x = x + p[P_BODY_RADIUS] * (th_new - th)
-            th = th_new
-            passes += k
-        elif seg > 0.0:
-            th, thd, ga, gad, x, k, _, low = body_segment(th, thd, ga, gad, x, ideal_rod(v, s * accel, torque),
-                                                          torque, s, seg, method, h_max, rtol, atol, p, terrain,
-                                                          check)
-            passes += k
-            lowest = min(lowest, low)
-        if reverses:
-            d = stroke_length if s > 0.0 else 0.0  # the cylinder stops to switch cycles
-            v = 0.0
-            s = -s
-        else:
-            d = min(max(d + v * seg + 0.5 * s * accel * seg * seg, 0.0), stroke_length)
-            v = v + s * accel * seg
-        remaining -= seg
-        if not math.isfinite(thd):
-            break
-    outcome = finish_step(th, thd, ga, gad, x, remaining, lowest, ideal_rod(v, s * accel, torque), torque, s, p,
-                          terrain, check, report, normal)
+    th, thd, ga, gad, x = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT], state[HORIZONTAL_POSITION]
+    d, v, s = state[ROD_POSITION], state[ROD_VELOCITY], state[STROKE]
+    if method == RK4 and terrain[T_KNOTS] == 0.0 and not check:  # the flat plane's hot path
+        th, thd, ga, gad, x, d, v, s, passes, remaining = advance_level(th, thd, ga, gad, x, d, v, s, torque, dt,
+                                                                        p, h_max)
+        lowest = math.inf
+    else:
+        th, thd, ga, gad, x, d, v, s, passes, remaining, lowest = advance_segments(
+            th, thd, ga, gad, x, d, v, s, torque, dt, p, terrain, method, h_max, rtol, atol, check)
+    end = ideal_rod(v, s * (p[P_ROD_GAIN] * abs(torque)), torque)  # the rod from the step's end on
+    outcome = finish_step(th, thd, ga, gad, x, remaining, lowest, end, torque, s, p, terrain, check, report, normal)
     if outcome < 0:
         return outcome
     state[THETA] = th

@@ -9,6 +9,7 @@ knows nothing of tasks, rewards or observations: the env layer builds those on t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,18 +17,34 @@ from numba import njit
 
 from .diagnostics import D_UPPER, DIAGNOSTICS, NO_DIAGNOSTICS, write_diagnostics
 from .dynamics import (
+    GAMMA,
+    GAMMA_DOT,
+    HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
+    ROD_POSITION,
+    ROD_VELOCITY,
+    STROKE,
     THETA,
     THETA_DOT,
     rest_state,
 )
 from .hardware_state import DC_MOTOR, SENSORS, HardwareSnapshot, HardwareState, step_rows_hardware
-from .integrate import LOST_CONTACT, advance_one, run_rows
-from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
+from .integrate import (
+    DOPRI5,
+    FAILED,
+    LOST_CONTACT,
+    RK4,
+    advance_level,
+    advance_one,
+    level_end_force,
+    run_rows,
+    step_failed,
+)
+from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, kernel_parameters, params_matrix
 from .params import FluidRollParams
 from .robot_terrains import RobotTerrains, padded
 from .settings import EnvSettings
-from .terrain import Terrain
+from .terrain import T_CHECK_CONTACT, T_KNOTS, Terrain
 
 __all__ = ["FluidRollSimulator", "Snapshot", "DIAGNOSTICS"]
 
@@ -36,20 +53,71 @@ __all__ = ["FluidRollSimulator", "Snapshot", "DIAGNOSTICS"]
 def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circulations, motor_torque, normal,
                diagnostics, max_torque, dt, report, method, h_max, rtol, atol):
     """One control step of every robot, with its bookkeeping (the simulator's inner loop); with ``report``,
-    each robot's `DIAGNOSTICS` row into ``diagnostics`` right after its step."""
+    each robot's `DIAGNOSTICS` row into ``diagnostics`` right after its step.
+
+    A robot on the flat plane stepped by RK4 (the common case) takes the hot path: its state in
+    registers through `advance_segments`, its end's normal force from `level_end_force` and its
+    diagnostics written here; every other robot goes through `advance_one`. Both compute the
+    same numbers the same way.
+    """
     end_normal = np.empty(1)
     for i in range(states.shape[0]):
-        prev_theta[i] = states[i, THETA]
+        th0 = states[i, THETA]
+        prev_theta[i] = th0
         torque = actions[i] * max_torque
-        k = advance_one(states[i], torque, dt, params[i], terrains[i], method, h_max, rtol, atol, end_normal, report)
-        normal[i] = end_normal[0]
-        passes[i] = k
         motor_torque[i] = torque
-        if k >= 0:  # a failed step is undone: the clock and the counter stay
-            time[i] += dt
-            circulations[i] += k
-        if report:
-            write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
+        p = params[i]
+        m = method if method != 0 else (DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4)
+        flat = terrains[i, T_KNOTS] == 0.0 and not terrains[i, T_CHECK_CONTACT] > 0.5
+        if not (flat and m == RK4):
+            k = advance_one(states[i], torque, dt, p, terrains[i], method, h_max, rtol, atol, end_normal, report)
+            normal[i] = end_normal[0]
+            passes[i] = k
+            if k >= 0:  # a failed step is undone: the clock and the counter stay
+                time[i] += dt
+                circulations[i] += k
+            if report:
+                write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
+            continue
+        th, thd, ga, gad, x, d, v, s, k, remaining = advance_level(
+            th0, states[i, THETA_DOT], states[i, GAMMA], states[i, GAMMA_DOT], states[i, HORIZONTAL_POSITION],
+            states[i, ROD_POSITION], states[i, ROD_VELOCITY], states[i, STROKE], torque, dt, p, h_max)
+        normal[i] = math.nan
+        if step_failed(th, thd, ga, gad, x, remaining):  # undone: the state, the clock and the counter stay
+            passes[i] = FAILED
+            if report:
+                write_diagnostics(i, states, params, terrains, time, motor_torque, normal, diagnostics[i])
+            continue
+        states[i, THETA] = th
+        states[i, THETA_DOT] = thd
+        states[i, GAMMA] = ga
+        states[i, GAMMA_DOT] = gad
+        states[i, ROD_POSITION] = d
+        states[i, ROD_VELOCITY] = v
+        states[i, STROKE] = s
+        states[i, HORIZONTAL_POSITION] = x
+        passes[i] = k
+        time[i] += dt
+        circulations[i] += k
+        if report:  # `write_diagnostics` on the flat plane, from the registers
+            force, cos_phi = level_end_force(th, thd, ga, gad, v, s, torque, p)
+            normal[i] = force
+            out = diagnostics[i]
+            out[0] = th
+            out[1] = thd
+            out[2] = ga
+            out[3] = gad
+            out[4] = d
+            out[5] = v
+            out[6] = s
+            out[7] = p[P_BODY_RADIUS] * th
+            out[8] = x
+            out[9] = 0.0  # h = 0, α = 0
+            out[10] = 0.0
+            out[11] = force
+            out[12] = time[i]
+            out[13] = torque
+            out[14] = 1.0 if cos_phi < 0.0 else 0.0
 
 
 @njit(**KERNEL_OPTIONS)
