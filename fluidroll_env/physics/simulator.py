@@ -221,6 +221,7 @@ class FluidRollSimulator:
         if not isinstance(self.settings, EnvSettings):
             raise ValueError(f"settings must be an EnvSettings, got {self.settings!r}")
         self._scalars_of = None  # the settings `_step_scalars` were computed from
+        self._checked_block = None  # the last diagnostics block `step` checked (shape and layout)
         self.row_params = [self.params] * n
         self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
         terrain = self.settings.terrain
@@ -309,30 +310,30 @@ class FluidRollSimulator:
         if self.settings is not self._scalars_of:  # settings are replaced, never changed: compare identities
             s, i = self.settings, self.settings.integrator
             if self.hardware is None:
-                self._step_scalars = (s.max_torque, s.dt, i.code, i.h_max, i.rtol, i.atol)
+                head, tail = (s.max_torque, s.dt), (i.code, i.h_max, i.rtol, i.atol)
             else:
                 flags = (DC_MOTOR if s.motor == "dc" else 0) | (SENSORS if s.observation == "sensors" else 0)
-                self._step_scalars = (s.max_torque, s.dt, flags, i.code, i.h_max, i.rtol, i.atol)
+                head, tail = (s.max_torque, s.dt, flags), (i.code, i.h_max, i.rtol, i.atol)
+            self._step_scalars = {report: head + (report,) + tail for report in (False, True)}
             self._scalars_of = s
         report = diagnostics is not None
-        block = diagnostics if report else NO_DIAGNOSTICS
-        if report and (block.shape != (self.num_robots, len(DIAGNOSTICS)) or not block.flags.c_contiguous):
-            raise ValueError(f"diagnostics must be a C-contiguous ({self.num_robots}, {len(DIAGNOSTICS)}) array, "
-                             f"got {block.shape}")
-        scalars = self._step_scalars
+        if report and diagnostics is not self._checked_block:  # an array's shape and layout stay: check it once
+            if diagnostics.shape != (self.num_robots, len(DIAGNOSTICS)) or not diagnostics.flags.c_contiguous:
+                raise ValueError(f"diagnostics must be a C-contiguous ({self.num_robots}, {len(DIAGNOSTICS)}) "
+                                 f"array, got {diagnostics.shape}")
+            self._checked_block = diagnostics
+        scalars = self._step_scalars[report]
+        rows = (self.states, actions, self.param_matrix, self.terrains.matrix, self.passes, self.prev_theta,
+                self.time, self.circulations, self.motor_torque, self.normal_force)
         if self.hardware is None:
-            rows = (self.states, actions, self.param_matrix, self.terrains.matrix, self.passes, self.prev_theta,
-                    self.time, self.circulations, self.motor_torque, self.normal_force)
-            kernel, scalars = _step_rows, scalars[:2] + (report,) + scalars[2:]
+            kernel = _step_rows
         else:
             h = self.hardware
-            rows = (self.states, actions, self.param_matrix, self.terrains.matrix, self.passes, self.prev_theta,
-                    self.time, self.circulations, self.motor_torque, self.normal_force, h.matrix, h.state, h.rng)
-            kernel, scalars = step_rows_hardware, scalars[:3] + (report,) + scalars[3:]
+            kernel, rows = step_rows_hardware, rows + (h.matrix, h.state, h.rng)
         if report:
-            run_rows(kernel, rows + (block,), scalars)
+            run_rows(kernel, rows + (diagnostics,), scalars)
         else:  # the unused block is one row: it must not be split with the batch
-            run_rows(kernel, rows, scalars, tail=(block,))
+            run_rows(kernel, rows, scalars, tail=(NO_DIAGNOSTICS,))
         return self.passes < 0
 
     # -- state ---------------------------------------------------------------------------------
