@@ -1,9 +1,12 @@
 """Exports (ONNX through onnxruntime, C compiled with warnings as errors) act as the original policy does.
 
-The reference is Stable-Baselines3 itself, on its own evaluation wrappers (VecNormalize, then
-VecFrameStack, as in training; ``model.predict(..., deterministic=True)`` with the LSTM state and
+The reference is Stable-Baselines3 itself, on its own evaluation wrappers (a residual policy's
+classical controller and a privileged critic's observation as training ran them, VecNormalize,
+then VecFrameStack; ``model.predict(..., deterministic=True)`` with the LSTM state and
 ``episode_start``): every observation the original saw in test episodes 0–99 is replayed through
-the export, its state zeroed where an episode starts, and the actions must agree to 1e-5.
+the export, its state zeroed where an episode starts, and the export's actions must agree to 1e-5
+with the commands the robot received (for a residual policy: the classical controller's command
+with the policy's correction added, as `ResidualVecEnv` sends it).
 """
 
 from __future__ import annotations
@@ -17,41 +20,54 @@ import re
 import numpy as np
 import pytest
 import torch
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecNormalize
+from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
 
 import fluidroll_env  # noqa: F401  (registers the ids)
 from fluidroll_env.control import CPolicy, OnnxPolicy
 from fluidroll_env.deploy.export import ExportError, export_policy, load_policy
-from fluidroll_env.envs.sb3 import make_sb3_env
+from fluidroll_env.envs.sb3 import FluidRollVecEnv, make_sb3_env
+from fluidroll_env.train.wrappers import wrap_for_policy
 
 torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms a batch against 2 ms here)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
-RESIDUAL = [p for p in SHIPPED if (json.load(open(p[:-4] + ".json")).get("runtime") or {}).get("residual")]
-"""Shipped residual policies: the export refuses them (it does not compose a classical controller yet)."""
+
+def _runtime(path: str) -> dict:
+    return json.load(open(path[:-4] + ".json")).get("runtime") or {}
+
+
+RESIDUAL = [p for p in SHIPPED if _runtime(p).get("residual") and _runtime(p).get("needs_estimator")]
+"""Shipped residual policies whose classical controller runs the particle filter: the export refuses them."""
 PRETRAINED = [p for p in SHIPPED if p not in RESIDUAL]
 TOLERANCE = 1e-5
 
 
-class Tap(VecEnvWrapper):
-    """Keeps the raw observations the env returned, below the normalisation and the frame stack."""
+class Tap(FluidRollVecEnv):
+    """The bare env, keeping the raw observations it returned and the commands it received, below every wrapper
+    (a residual policy's controller, the privileged observation, the normalisation and the frame stack)."""
 
     def reset(self):
-        self.last = self.venv.reset()
+        self.last = super().reset()
         return self.last
 
+    def step_async(self, actions) -> None:
+        self.sent = np.array(actions, dtype=np.float64).reshape(self.num_envs)
+        super().step_async(actions)
+
     def step_wait(self):
-        obs, rewards, dones, infos = self.venv.step_wait()
+        obs, rewards, dones, infos = super().step_wait()
         self.last = obs
         return obs, rewards, dones, infos
 
 
 def sb3_reference(loaded, episodes: int):
-    """Raw observations (T, N, n), SB3's actions (T, N) and the first-episode mask of test episodes 0..N−1."""
+    """Raw observations (T, N, n), the commands the env received (T, N) and the first-episode mask of test
+    episodes 0..N−1, the agent driving through SB3's wrappers."""
     agent = loaded.controller
-    venv = make_sb3_env(loaded.env_id, num_envs=episodes, seed=0, monitor=False, **loaded.env_kwargs)
-    tap = Tap(venv)
-    wrapped = tap
+    tap = Tap(episodes, env_id=loaded.env_id, seed=0, **loaded.env_kwargs)
+    needs = {"privileged": agent.privileged, "residual": None if agent.residual is None else agent.residual.spec,
+             "scale": 0.0 if agent.residual is None else agent.residual.scale}
+    wrapped = wrap_for_policy(tap, needs, seed=0)
     if agent.source["normalization"]:
         wrapped = VecNormalize.load(agent.source["normalization"], wrapped)
         wrapped.training = False
@@ -66,9 +82,9 @@ def sb3_reference(loaded, episodes: int):
     for _ in range(steps):
         action, state = agent.model.predict(obs, state=state, episode_start=starts, deterministic=True)
         raw.append(np.array(tap.last, dtype=np.float32))
-        actions.append(np.asarray(action, dtype=np.float64).reshape(episodes))
         first.append(alive.copy())
         obs, _, dones, _ = wrapped.step(action)
+        actions.append(tap.sent.copy())  # the action itself, or a residual policy's command
         alive &= ~dones
         starts = dones
         if not alive.any():
@@ -109,26 +125,41 @@ def check_exports(spec: str, folder, episodes: tuple, env_id: str | None = None,
         got = exported_actions(policy, raw, first)
         deviation[name] = float(np.nanmax(np.abs(got - reference)[first]))
     assert max(deviation.values()) <= TOLERANCE, deviation
-    return {"loaded": loaded, "deviation": deviation, "observations": int(first.sum())}
+    return {"loaded": loaded, "deviation": deviation, "observations": int(first.sum()), "raw": raw,
+            "reference": reference, "first": first}
+
+
+def assert_the_correction_counts(result, folder) -> None:
+    """A residual policy's commands are not its classical controller's alone: the export of that controller by
+    itself, on the same observations, differs from the original by well over the tolerance."""
+    loaded = result["loaded"]
+    export_policy(load_policy(loaded.controller.residual.spec, loaded.env_id, loaded.env_kwargs), str(folder), ("c",))
+    base = exported_actions(CPolicy(str(folder)), result["raw"], result["first"])
+    assert np.nanmax(np.abs(base - result["reference"])[result["first"]]) > 100 * TOLERANCE
 
 
 @pytest.mark.parametrize("path", PRETRAINED, ids=[os.path.basename(p)[:-4] for p in PRETRAINED])
 def test_every_shipped_agent_exports_to_onnx_and_c_that_act_as_it_does(path, tmp_path):
-    """≥ 10,000 observations of test episodes 0–49 (or 0–99) per agent; recurrent and frame-stacked agents
-    included."""
+    """≥ 10,000 observations of test episodes 0–49 (or 0–99) per agent; recurrent, frame-stacked and residual
+    agents (on pd-raw, with a privileged critic) included."""
     # 50 episodes of 200 steps; where episodes end early (a goal reached), all hundred test episodes
-    check_exports(path, tmp_path, episodes=(50, 100), minimum=10_000)
+    result = check_exports(path, tmp_path, episodes=(50, 100), minimum=10_000)
+    if _runtime(path).get("residual"):
+        assert_the_correction_counts(result, tmp_path / "base")
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     with open(path, "rb") as f:
         assert manifest["source"]["sha256"] == hashlib.sha256(f.read()).hexdigest()
     recorded = json.loads(open(path[:-4] + ".json").read())
     assert manifest["env_id"] == recorded["env_id"]
+    assert manifest["source"]["residual"] == _runtime(path).get("residual")
     assert manifest["observation"]["size"] == len(manifest["observation"]["entries"])
     assert manifest["control_period_s"] == pytest.approx(0.02)
     if recorded["algo"] == "ppo_lstm":
         assert manifest["state"]["size"] == 2 * 64  # h and c of its 64-unit LSTM
-    if "Prototype" in path and recorded["algo"] == "ppo":
+    if "Prototype" in path and recorded["algo"] == "ppo" and not _runtime(path).get("residual"):
         assert manifest["state"]["size"] == 4 * 9  # four stacked sensor observations
+    if _runtime(path).get("residual") == "pd-raw":
+        assert manifest["state"]["size"] == 2 + 2 * (9 + 1)  # pd-raw's Hall angle, two stacked (sensors, command)
 
 
 @pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
@@ -287,8 +318,57 @@ def test_pd_on_the_particle_filter_and_a_task_with_an_outer_loop_are_refused():
 
 
 @pytest.mark.parametrize("path", RESIDUAL, ids=[os.path.basename(p)[:-4] for p in RESIDUAL])
-def test_a_residual_policy_is_refused_with_a_message_naming_its_base(path, tmp_path):
-    from fluidroll_env.deploy.export.program import ExportError
+def test_a_residual_policy_on_the_particle_filter_is_refused_naming_it(path):
+    with pytest.raises(ExportError, match=r"residual policy \(a learned correction to 'pd'\), and 'pd' on this env "
+                                          r"reads the state from a particle filter \(200 particles.*pd-raw"):
+        load_policy(path)
 
-    with pytest.raises(ExportError, match="residual policy"):
-        export_policy(load_policy(path), str(tmp_path), ("onnx", "c"))
+
+def test_residual_policies_on_pd_estimator_and_on_a_task_with_an_outer_loop_are_refused(tmp_path):
+    from stable_baselines3 import PPO
+
+    from fluidroll_env.control.policies import ResidualActorCriticPolicy
+
+    for env_id, base, match in (("FluidRollPrototype-v0", "pd-estimator", "particle filter"),
+                                ("FluidRollSpeed-v0", "pd", "outer loop of the speed task.*not exported")):
+        needs = {"privileged": False, "residual": base, "scale": 0.3}
+        venv = wrap_for_policy(FluidRollVecEnv(1, env_id=env_id, seed=0), needs, seed=0)
+        model = PPO(ResidualActorCriticPolicy, venv, policy_kwargs={"residual": base, "net_arch": [8]}, seed=0)
+        path = _save(model, tmp_path, f"residual-{base}")
+        with pytest.raises(ExportError, match=f"residual policy.*{match}"):
+            load_policy(path, env_id)
+
+
+def _residual(env_id: str, base: str, stack: int, folder) -> str:
+    """A residual PPO policy on ``base`` with random weights (its correction far from zero), random VecNormalize
+    statistics of what it observes (the env's observation and the command), and ``stack`` frames."""
+    from stable_baselines3 import PPO
+
+    from fluidroll_env.control.policies import ResidualActorCriticPolicy
+
+    needs = {"privileged": False, "residual": base, "scale": 0.4}
+    venv = wrap_for_policy(FluidRollVecEnv(1, env_id=env_id, seed=0), needs, seed=0)
+    normalize = VecNormalize(venv, norm_reward=False)
+    rng = np.random.default_rng(5)
+    normalize.obs_rms.mean = rng.normal(0, 0.3, normalize.obs_rms.mean.shape)
+    normalize.obs_rms.var = rng.uniform(0.2, 3.0, normalize.obs_rms.var.shape)
+    model = PPO(ResidualActorCriticPolicy, VecFrameStack(normalize, stack) if stack > 1 else normalize, seed=0,
+                policy_kwargs={"residual": base, "residual_scale": 0.4, "net_arch": [16, 16]})
+    _randomise(model)
+    path = str(folder / f"residual-{base}.zip")
+    model.save(path)
+    normalize.save(str(folder / f"residual-{base}_vecnormalize.pkl"))
+    return path
+
+
+@pytest.mark.parametrize("env_id, base, stack", [("FluidRoll-v0", "pd:kp=3", 3),
+                                                 ("FluidRollPrototype-v0", "pd-raw", 1)])
+def test_residual_policies_on_a_law_without_a_filter_export(env_id, base, stack, tmp_path):
+    """pd on the state observation (3 frames) and pd-raw, each with VecNormalize statistics over the observation
+    and the command folded in (the shipped residual policy on pd-raw has a privileged critic and 2 frames)."""
+    path = _residual(env_id, base, stack, tmp_path)
+    result = check_exports(path, tmp_path / "export", episodes=(10,), env_id=env_id, minimum=2000)
+    agent = result["loaded"].controller
+    assert agent.n_stack == stack and agent.normalization is not None
+    assert agent.residual.spec == base and agent.residual.scale == 0.4
+    assert_the_correction_counts(result, tmp_path / "base")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
-from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Stack
+from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Residual, Stack
 
 __all__ = ["HEADER", "SOURCE", "MAIN", "BENCH", "c_sources", "c_float"]
 
@@ -63,7 +63,8 @@ def _activation(op: Activation, n: int) -> str:
     return f"    for (int i = 0; i < {n}; ++i) x[i] = {expr};\n"
 
 
-def _pd(op: PDLaw) -> str:
+def _pd(op: PDLaw, out: str = "x[0]") -> str:
+    """The law on the observation in ``x``, its command written to ``out``."""
     o = op.offset
     lines = ["    {\n"]
     if op.source == "state":
@@ -85,14 +86,14 @@ def _pd(op: PDLaw) -> str:
     lines.append(f"        float torque = {c_float(op.kp)} * (phi - ({c_float(op.target)})) + "
                  f"{c_float(op.kd)} * phi_dot;\n")
     if op.motor is None:
-        lines.append(f"        x[0] = fminf(fmaxf(torque / {c_float(op.max_torque)}, -1.0f), 1.0f);\n")
+        lines.append(f"        {out} = fminf(fmaxf(torque / {c_float(op.max_torque)}, -1.0f), 1.0f);\n")
     else:
         stall, no_load = op.motor
         lines.append(f"        float speed = 6.28318531f * fabsf({rod} * {c_float(ROD_VELOCITY_SCALE)}) / "
                      f"{c_float(op.screw_lead)};\n"
                      f"        float voltage = fminf(fabsf(torque) / {c_float(stall)} + speed / "
                      f"{c_float(no_load)}, 1.0f);\n"
-                     "        x[0] = torque < 0.0f ? -voltage : voltage;\n")
+                     f"        {out} = torque < 0.0f ? -voltage : voltage;\n")
     lines.append("    }\n")
     return "".join(lines)
 
@@ -101,7 +102,7 @@ def _source(program: Program, header_comment: str) -> str:
     widths = program.widths()
     width = program.scratch_width()
     consts, body = [], []
-    uses_wrap = False
+    uses_wrap = uses_base = False
     for k, (op, n_in, n_out) in enumerate(zip(program.ops, widths, widths[1:])):
         if isinstance(op, Normalize):
             consts += [_array(f"NORM{k}_MEAN", op.mean), _array(f"NORM{k}_STD", op.std)]
@@ -157,7 +158,17 @@ def _source(program: Program, header_comment: str) -> str:
                         f"    for (int i = 0; i < {n_out}; ++i) x[i] = x[i] * AFF{k}_SCALE[i] + AFF{k}_SHIFT[i];\n")
         elif isinstance(op, PDLaw):
             uses_wrap = uses_wrap or op.source == "raw"
-            body.append(f"    /* {k}: the pd law on the {op.source} observation */\n" + _pd(op))
+            if op.append:
+                uses_base = True
+                body.append(f"    /* {k}: the pd law on the {op.source} observation, its command appended */\n"
+                            + _pd(op, "base") + f"    x[{n_in}] = base;\n")
+            else:
+                body.append(f"    /* {k}: the pd law on the {op.source} observation */\n" + _pd(op))
+        elif isinstance(op, Residual):
+            uses_base = True
+            body.append(f"    /* {k}: the residual policy's command, clip(base + scale * clip(x, -1, 1), -1, 1) */\n"
+                        f"    x[0] = fminf(fmaxf(base + {c_float(op.scale)} * fminf(fmaxf(x[0], -1.0f), 1.0f), "
+                        "-1.0f), 1.0f);\n")
         else:
             raise ExportError(f"op {type(op).__name__} has no C export")
     wrap = ("static float fluidroll_wrap(float a)\n{\n"
@@ -169,7 +180,9 @@ def _source(program: Program, header_comment: str) -> str:
             "float fluidroll_policy_step(fluidroll_policy_state *state, const float obs[FLUIDROLL_POLICY_OBS_SIZE])\n"
             f"{{\n    float a[{width}], b[{width}];\n    float *x = a, *y = b, *t;\n"
             "    (void)state; (void)y; (void)t;\n"
-            f"    for (int i = 0; i < {program.obs_size}; ++i) x[i] = obs[i];\n"
+            + ("    float base = 0.0f;  /* the classical command of this step */\n    (void)base;\n"
+               if uses_base else "")
+            +             f"    for (int i = 0; i < {program.obs_size}; ++i) x[i] = obs[i];\n"
             + "".join(body) + "    return x[0];\n}\n")
 
 

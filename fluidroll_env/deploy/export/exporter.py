@@ -1,10 +1,15 @@
 """Export a controller spec (a trained agent, or ``pd``/``pd-raw``) to ONNX, TorchScript or C, with a manifest.
 
+A residual policy exports with its classical controller inside (``source.residual`` names it)
+where that controller needs no particle filter: on ``pd-raw``, or on ``pd`` where the env
+observes the state.
+
 `load_policy` turns a spec into its `Program` and the env it was trained on; `export_policy`
 writes the chosen formats into a folder together with ``manifest.json``:
 
     {"schema": "fluidroll-export/1", "formats": [...], "files": {...},
-     "source": {"spec", "kind": "sb3" | "pd", "algo", "model", "sha256", "program_sha256"},
+     "source": {"spec", "kind": "sb3" | "pd", "algo", "model", "sha256", "program_sha256",
+                "residual", "residual_scale"},
      "env_id", "env_kwargs", "settings": {...}, "control_period_s": dt,
      "observation": {"size", "entries": [{"index", "name", "unit"}]},
      "action": {"size": 1, "low": -1, "high": 1, "meaning": ...},
@@ -117,7 +122,9 @@ def load_policy(spec: str, env_id: str | None = None, env_kwargs: dict | None = 
                                                 if controller.source["normalization"] else [])
         source = {"spec": spec, "kind": "sb3", "algo": controller.algo, "model": controller.source["model"],
                   "normalization": controller.source["normalization"], "sha256": _sha256(files),
-                  "num_timesteps": int(controller.model.num_timesteps)}
+                  "num_timesteps": int(controller.model.num_timesteps),
+                  "residual": None if controller.residual is None else controller.residual.spec,
+                  "residual_scale": None if controller.residual is None else controller.residual.scale}
     else:
         raise ExportError(f"{spec}: only trained agents and the pd laws (pd, pd-raw) are exported, not a "
                           f"{type(controller).__name__}")
@@ -137,14 +144,15 @@ def _state_parts(program: Program) -> list[dict]:
     parts = []
     for op in program.ops:
         if isinstance(op, Stack):
-            parts.append({"what": f"frame stack: the last {op.k} observations, oldest first", "offset": op.offset,
+            seen = "observations" if op.n == program.obs_size else "observations, each with the classical command"
+            parts.append({"what": f"frame stack: the last {op.k} {seen}, oldest first", "offset": op.offset,
                           "size": op.n * op.k})
         elif isinstance(op, LSTM):
             parts.append({"what": "LSTM hidden state h, then cell state c", "offset": op.offset,
                           "size": 2 * op.hidden})
         elif isinstance(op, PDLaw) and op.state_size:
-            parts.append({"what": "has a last Hall angle (0/1), the last Hall angle (rad)", "offset": op.offset,
-                          "size": op.state_size})
+            parts.append({"what": "pd-raw: has a last Hall angle (0/1), the last Hall angle (rad)",
+                          "offset": op.offset, "size": op.state_size})
     return parts
 
 

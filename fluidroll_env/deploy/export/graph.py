@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 from ...physics.observation import GAMMA_DOT_SCALE, ROD_VELOCITY_SCALE, THETA_DOT_SCALE
-from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Stack
+from .program import LSTM, Activation, Affine, Clip, Dense, ExportError, Normalize, PDLaw, Program, Residual, Stack
 
 __all__ = ["PolicyModule", "write_onnx", "write_torchscript", "ONNX_OPSET"]
 
@@ -50,6 +50,7 @@ def _module(program: Program):
 
         def forward(self, obs, state):
             x = obs
+            base = None  # a residual policy's classical command of this step
             parts = []  # (offset, tensor) of the next state
             for op, ref in zip(self.ops, self.refs):
                 c = {k: self.consts[i] for k, i in ref.items()}
@@ -80,9 +81,15 @@ def _module(program: Program):
                 elif isinstance(op, Affine):
                     x = x * c["scale"] + c["shift"]
                 elif isinstance(op, PDLaw):
-                    x, part = _pd(torch, op, x, state)
+                    command, part = _pd(torch, op, x, state)
+                    if op.append:  # the observation, then the command: what a residual policy observes
+                        base, x = command, torch.cat([x, command], dim=1)
+                    else:
+                        x = command
                     if part is not None:
                         parts.append((op.offset, part))
+                elif isinstance(op, Residual):
+                    x = torch.clamp(base + op.scale * torch.clamp(x, -1.0, 1.0), -1.0, 1.0)
             pieces, at = [], 0
             for offset, part in sorted(parts, key=lambda p: p[0]):
                 assert offset == at

@@ -5,9 +5,11 @@ A `Program` maps an observation (``obs_size`` floats, exactly what the env gives
 state. Its `ops` run in order on one vector ``x`` (the observation at first, the action at the
 end); the ops that remember (`Stack`, `LSTM`, `PDLaw` on raw sensors) own a slice of the state.
 `from_sb3` reads a Stable-Baselines3 agent (its normalisation, frame stack, LSTM, actor network,
-the deterministic action and the action's scaling and clipping); `from_pd` writes the classical
-PD law. Batch-renormalisation layers (CrossQ) and other per-feature affine maps are folded into
-the neighbouring linear layer. Every weight is float32.
+the deterministic action and the action's scaling and clipping; for a residual policy the
+classical law first, its command appended to the observation, and `Residual` composing the two
+at the end); `from_pd` writes the classical PD law. Batch-renormalisation layers (CrossQ) and
+other per-feature affine maps are folded into the neighbouring linear layer. Every weight is
+float32.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
-    "Program", "Normalize", "Stack", "Dense", "Activation", "LSTM", "Clip", "Affine", "PDLaw", "ExportError",
+    "Program", "Normalize", "Stack", "Dense", "Activation", "LSTM", "Clip", "Affine", "PDLaw", "Residual",
+    "ExportError",
     "ACTIVATIONS", "fold_affines",
 ]
 
@@ -112,6 +115,10 @@ class PDLaw:
     first step; state slice [has last, last Hall angle]). T = kp (φ − target) + kd φ̇ (N·m); the action
     is clip(T / max_torque, −1, 1), or with a DC motor (``motor`` = (stall torque N·m, no-load speed
     rad/s)) the voltage |T|/T_stall + ω/ω₀ capped at 1 with T's sign, ω the screw's speed from the rod rate.
+
+    With ``append`` (the classical controller of a residual policy) the observation is kept and the
+    command u put after it, x ← [x, u], as the residual policy observes it; the `Residual` op at the
+    end of the program reads that step's u back.
     """
 
     source: str
@@ -123,10 +130,19 @@ class PDLaw:
     motor: tuple[float, float] | None = None
     screw_lead: float = 0.0
     offset: int = 0
+    append: bool = False
 
     @property
     def state_size(self) -> int:
         return 2 if self.source == "raw" else 0
+
+
+@dataclass
+class Residual:
+    """A residual policy's command: x ← clip(u + scale · clip(x, −1, 1), −1, 1), u the command of this step's
+    `PDLaw` (``append``), as `fluidroll_env.control.residual.combine` computes it."""
+
+    scale: float
 
 
 @dataclass
@@ -153,8 +169,11 @@ class Program:
     def widths(self) -> list[int]:
         """The length of x after each op (the first entry is the observation's)."""
         width = [self.obs_size]
-        for op in self.ops:
+        base = False
+        for i, op in enumerate(self.ops):
             w = width[-1]
+            if isinstance(op, PDLaw) and i != 0:
+                raise ExportError("the pd law reads the env's observation: it must be the program's first op")
             if isinstance(op, Stack):
                 if w != op.n:
                     raise ExportError(f"frame stack of {op.n}-entry observations given {w} entries")
@@ -168,7 +187,12 @@ class Program:
                     raise ExportError(f"LSTM of {op.w_ih.shape[1]} inputs given {w}")
                 w = op.hidden
             elif isinstance(op, PDLaw):
-                w = 1
+                w, base = (w + 1, True) if op.append else (1, base)
+            elif isinstance(op, Residual):
+                if not base:
+                    raise ExportError("a residual correction without the classical command it corrects")
+                if w != 1:
+                    raise ExportError(f"a residual correction of {w} values; FluidRoll takes one action")
             width.append(w)
         if width[-1] != 1:
             raise ExportError(f"the policy ends with {width[-1]} values; FluidRoll takes one action")
@@ -212,6 +236,9 @@ class Program:
                 weights += 10
                 macs += 6
                 transcendental += 2 if op.source == "raw" else 1
+            elif isinstance(op, Residual):
+                weights += 1
+                macs += 1
         return {"weights_bytes": 4 * weights, "state_bytes": 4 * self.state_size,
                 "scratch_bytes": 4 * 2 * self.scratch_width(), "macs": int(macs),
                 "transcendental": int(transcendental)}
@@ -277,9 +304,14 @@ def _module_ops(module) -> list:
 
 
 def _check_flat(extractor, what: str) -> None:
+    from ...envs.privileged import ACTOR
+
+    if type(extractor).__name__ == "PartsExtractor" and tuple(extractor.keys) == (ACTOR,):
+        return  # a privileged critic's policy: the actor reads the env's observation alone, flattened
     if type(extractor).__name__ != "FlattenExtractor":
         raise ExportError(f"{what} uses a {type(extractor).__name__} features extractor; only the flat "
-                          "MlpPolicy observation (FlattenExtractor) is exported")
+                          "MlpPolicy observation (FlattenExtractor, or the actor's part of a privileged "
+                          "observation) is exported")
 
 
 def _lstm_ops(lstm) -> list:
@@ -318,24 +350,23 @@ def from_sb3(agent, obs_size: int) -> Program:
     that cannot be exported (a non-flat features extractor, a layer without an export, a discrete
     action), naming it.
     """
-    if agent.residual is not None:
-        raise ExportError(f"{agent.name} is a residual policy (a learned correction to {agent.residual.spec!r}); "
-                          "the export does not yet compose the classical controller with the correction: export "
-                          f"the classical controller alone ({agent.residual.spec.partition(':')[0]!r}) or a "
-                          "policy trained without the residual option")
     policy = agent.model.policy
     policy.set_training_mode(False)  # as predict does: batch norm on its running statistics
     algo = agent.algo
     ops: list = []
+    width = obs_size  # what the policy observes at each step: the env's observation, and a residual's command
+    if agent.residual is not None:  # the classical command first, on the raw observation, appended to it
+        ops.append(_residual_base(agent))
+        width += 1
     if agent.normalization is not None and getattr(agent.normalization, "norm_obs", True):
         rms = agent.normalization.obs_rms
         std = np.sqrt(np.asarray(rms.var, np.float64) + float(agent.normalization.epsilon))
-        if np.shape(rms.mean) != (obs_size,):
-            raise ExportError(f"normalisation statistics of shape {np.shape(rms.mean)} for a {obs_size}-entry "
+        if np.shape(rms.mean) != (width,):
+            raise ExportError(f"normalisation statistics of shape {np.shape(rms.mean)} for a {width}-entry "
                               "observation")
         ops.append(Normalize(_f32(rms.mean), _f32(std), float(agent.normalization.clip_obs)))
     if agent.n_stack > 1:
-        ops.append(Stack(obs_size, agent.n_stack))
+        ops.append(Stack(width, agent.n_stack))
     space = agent.model.action_space
     if type(space).__name__ != "Box":
         raise ExportError(f"{algo} agent with a {type(space).__name__} action space; FluidRoll exports take one "
@@ -366,30 +397,49 @@ def from_sb3(agent, obs_size: int) -> Program:
     ops = fold_affines(ops)
     if any(isinstance(op, Affine) for op in ops[:-1]):
         raise ExportError(f"{algo} agent: a batch-norm layer between two activations cannot be folded")
-    program = Program(obs_size, _assign_state(ops), description=f"{algo} agent {agent.name}")
+    description = f"{algo} agent {agent.name}"
+    if agent.residual is not None:
+        ops.append(Residual(float(agent.residual.scale)))
+        description = (f"{algo} residual policy {agent.name}: clip({agent.residual.spec} + "
+                       f"{agent.residual.scale:g} × correction, ±1)")
+    program = Program(obs_size, _assign_state(ops), description=description)
     program.widths()
     return program
 
 
-def from_pd(controller, env) -> Program:
-    """The program of a `PDController` reset on ``env``: ``pd`` on the state observation or ``pd-raw``.
+def _residual_base(agent) -> PDLaw:
+    """The classical law of a residual `SB3Agent`, reset on its env: its command appended to the observation.
 
-    Raises `ExportError` for ``pd`` on an env that observes its sensors (it runs a particle filter,
-    200 copies of the simulator, at every step) and for a task whose outer loop is not a constant
-    angle (speed, goal).
+    Raises `ExportError` where that controller cannot be exported (it runs the particle filter, or
+    follows a task's outer loop), naming the residual policy and its controller.
     """
+    driver = agent.residual
+    who = f"{agent.name} is a residual policy (a learned correction to {driver.spec!r})"
+    law = _pd_law(driver.controller,
+                  refused=f"{who}, and {driver.spec!r} on this env",
+                  instead="export a residual policy on pd-raw, which reads the sensors directly, or a policy "
+                          "trained without the residual option")
+    if driver.feature_size() != 1:
+        raise ExportError(f"{who} that observes {driver.feature_size()} entries of its controller; only its "
+                          "command is exported")
+    law.append = True
+    return law
+
+
+def _pd_law(controller, refused: str, instead: str) -> PDLaw:
+    """The `PDLaw` of a `PDController` reset on its env; `ExportError` (``refused`` … ``instead``) where it
+    needs the particle filter or a task's outer loop."""
     from ...envs.tasks.base import Task
 
     if controller.source == "estimator":
         raise ExportError(
-            f"{controller.name} on this env reads the state from a particle filter ({controller.filter.particles} "
-            "particles, each a copy of the simulator stepped at every control step); that does not fit a "
-            "microcontroller and is not exported (docs/export.md, footprint table): export pd-raw, which reads "
-            "the sensors directly, or a trained agent")
+            f"{refused} reads the state from a particle filter ({controller.filter.particles} particles, each a "
+            "copy of the simulator stepped at every control step); that does not fit a microcontroller and is not "
+            f"exported (docs/export.md, footprint table): {instead}")
     task = controller.task
     if type(task).lean_target is not Task.lean_target:
-        raise ExportError(f"pd on the {task.name} task: its outer loop (the lean angle from the task's "
-                          "observation) is not exported; only tasks that hold a constant angle are")
+        raise ExportError(f"{refused} follows the outer loop of the {task.name} task (the lean angle from the "
+                          "task's observation), which is not exported; only tasks that hold a constant angle are")
     dt = float(controller.dt)
     motor = None
     if controller.motor is not None:
@@ -399,7 +449,19 @@ def from_pd(controller, env) -> Program:
                 motor=motor, screw_lead=float(controller.screw_lead))
     for name, value in (("dt", dt), ("max_torque", law.max_torque), ("kp", law.kp), ("kd", law.kd)):
         if not (math.isfinite(value) and (value > 0 or name in ("kp", "kd"))):
-            raise ExportError(f"pd {name} = {value!r} cannot be exported")
+            raise ExportError(f"pd {name} = {value!r} cannot be exported ({refused})")
+    return law
+
+
+def from_pd(controller, env) -> Program:
+    """The program of a `PDController` reset on ``env``: ``pd`` on the state observation or ``pd-raw``.
+
+    Raises `ExportError` for ``pd`` on an env that observes its sensors (it runs a particle filter,
+    200 copies of the simulator, at every step) and for a task whose outer loop is not a constant
+    angle (speed, goal).
+    """
+    law = _pd_law(controller, refused=f"{controller.name} on this env",
+                  instead="export pd-raw, which reads the sensors directly, or a trained agent")
     obs_size = int(env.observation_space.shape[0])
     return Program(obs_size, [law], description=f"{controller.name} ({controller.source})")
 
