@@ -1,4 +1,5 @@
-"""The ONNX and C exports of the shipped FluidRoll-v0 and prototype agents run in the closed-loop benchmark.
+"""The ONNX and C exports of the shipped FluidRoll-v0 and prototype agents (the residual policy on pd-raw
+among them) run in the closed-loop benchmark.
 
 ``evaluate`` (what ``evaluate.py`` runs) takes ``<file>.onnx`` and ``c:<folder>`` beside the agent's own
 ``.zip``; on test episodes 0–19 every episode's distance must equal the original agent's to 1e-4 m.
@@ -25,7 +26,9 @@ torch.set_num_threads(1)  # small networks: a second thread only contends (27 ms
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 AGENTS = [p for p in sorted(glob.glob(os.path.join(ROOT, "agents", "pretrained", "*.zip")))
           if json.load(open(p[:-4] + ".json"))["env_id"] in ("FluidRoll-v0", "FluidRollPrototype-v0")
-          and not (json.load(open(p[:-4] + ".json")).get("runtime") or {}).get("residual")]  # refused by the export
+          and not (json.load(open(p[:-4] + ".json")).get("runtime") or {}).get("needs_estimator")]
+"""The shipped agents of the two envs, the residual policy on pd-raw included; the one on the particle filter is
+refused by the export."""
 
 
 @pytest.mark.parametrize("path", AGENTS, ids=[os.path.basename(p)[:-4] for p in AGENTS])
