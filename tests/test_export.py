@@ -163,8 +163,9 @@ def test_every_shipped_agent_exports_to_onnx_and_c_that_act_as_it_does(path, tmp
 
 
 @pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
-def test_the_torchscript_export_acts_as_the_recurrent_agent_does(tmp_path):
-    path = next(p for p in PRETRAINED if "ppo_lstm" in p)
+@pytest.mark.parametrize("kind", ["ppo_lstm", "ppo-residual-raw"])
+def test_the_torchscript_export_acts_as_the_recurrent_and_the_residual_agents_do(kind, tmp_path):
+    path = next(p for p in PRETRAINED if os.path.basename(p).startswith(kind + "-"))
     loaded = load_policy(path)
     export_policy(loaded, str(tmp_path), ("torchscript",))
     module = torch.jit.load(str(tmp_path / "policy.pt"))
