@@ -60,16 +60,17 @@ SENSORS = 2
 
 @njit(**KERNEL_OPTIONS)
 def _advance_command(state, lag, command, duration, max_torque, p, hw, terrain, dc, method, h_max, rtol, atol,
-                     normal):
+                     normal, report):
     """One command held over ``duration`` s: ``(passes, lag, impulse N·m·s, electrical J, mechanical J)``.
 
-    ``normal[0]`` receives the normal force at the end (N, docs/model.md §11), NaN if the part failed.
+    ``normal[0]`` receives the normal force at the end (N, docs/model.md §11) with ``report`` or on a
+    terrain that checks contact, NaN otherwise or if the part failed (`integrate.finish_step`).
     """
     if dc:
         return advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method, h_max, rtol, atol,
-                          normal, True)
+                          normal, report)
     torque = command * max_torque
-    passes = advance_one(state, torque, duration, p, terrain, method, h_max, rtol, atol, normal, True)
+    passes = advance_one(state, torque, duration, p, terrain, method, h_max, rtol, atol, normal, report)
     return passes, lag, torque * duration, 0.0, 0.0
 
 
@@ -81,7 +82,8 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
 
     ``flags`` combines `DC_MOTOR` and `SENSORS`; ``terrains`` are the robots' terrain rows.
     ``motor_torque`` receives the mean signed motor torque over the step (N·m), ``normal`` the
-    normal force at its end under the command then acting (N, docs/model.md §11). A robot
+    normal force at its end under the command then acting (N, docs/model.md §11; with ``report`` or on a
+    terrain that checks contact, else NaN: `diagnostics.write_diagnostics` computes it when asked). A robot
     whose step is refused, because its integration failed or, on a terrain that checks contact,
     the carrier would have left the ground, is left exactly as it was (state, delay line, lag,
     clock, readings), with ``passes`` `integrate.FAILED` or `integrate.LOST_CONTACT`. With
@@ -105,16 +107,16 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
         p, h, terrain, n_out = params[i], hw[i], terrains[i], normal[i:i + 1]
         if first > 0.0:  # the older command for the first part of the step, then the newer one
             n1, lag1, imp1, el1, mech1 = _advance_command(state, row[S_LAG], row[k + 1], first, max_torque, p, h,
-                                                          terrain, dc, method, h_max, rtol, atol, n_out)
+                                                          terrain, dc, method, h_max, rtol, atol, n_out, False)
             n2, lag2, imp2, el2, mech2 = n1, lag1, 0.0, 0.0, 0.0
             if n1 >= 0:
                 n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, row[k], dt - first, max_torque, p, h,
-                                                              terrain, dc, method, h_max, rtol, atol, n_out)
+                                                              terrain, dc, method, h_max, rtol, atol, n_out, report)
             total = n1 + n2 if n2 >= 0 else n2  # else the refused part's code
             new_lag, impulse, electrical, mechanical = lag2, imp1 + imp2, el1 + el2, mech1 + mech2
         else:
             total, new_lag, impulse, electrical, mechanical = _advance_command(
-                state, row[S_LAG], row[k], dt, max_torque, p, h, terrain, dc, method, h_max, rtol, atol, n_out)
+                state, row[S_LAG], row[k], dt, max_torque, p, h, terrain, dc, method, h_max, rtol, atol, n_out, report)
         prev_theta[i] = saved[THETA]
         if total < 0:  # undo the step: the state and the delay line stay as they were
             for j in range(STATE_SIZE):
