@@ -234,6 +234,7 @@ class FluidRollSimulator:
         self.prev_theta = np.zeros(n)
         self.task_state = np.zeros((n, int(task_state_size)))
         self.passes = np.zeros(n, dtype=np.int64)
+        self._no_passes = np.zeros(n, dtype=np.int64)  # `step`'s comparand: an array compares faster than 0
         self.normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
         self._row_block = np.empty((n, len(DIAGNOSTICS)))  # `info`'s scratch rows
         uses_hardware = self.settings.uses_hardware if hardware is None else bool(hardware)
@@ -334,7 +335,7 @@ class FluidRollSimulator:
             run_rows(kernel, rows + (diagnostics,), scalars)
         else:  # the unused block is one row: it must not be split with the batch
             run_rows(kernel, rows, scalars, tail=(NO_DIAGNOSTICS,))
-        return self.passes < 0
+        return self.passes < self._no_passes
 
     # -- state ---------------------------------------------------------------------------------
     def snapshot(self, rows=None) -> Snapshot:
