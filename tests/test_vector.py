@@ -464,3 +464,31 @@ def test_large_batches_equal_small_batches_and_single_envs(env_id):
     big.close()
     for p in parts:
         p.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reset_rows_equals_one_reset_row_per_robot(env_id):
+    """The autoresets' batched start draws from each robot's generator exactly as one reset per robot does."""
+    def core_after(batched):
+        venv = gym.make_vec(env_id, num_envs=6, vectorization_mode="vector_entry_point")
+        venv.reset(seed=5)
+        for k in range(7):
+            venv.step(np.full((6, 1), 0.3 + 0.1 * k, dtype=np.float32))
+        core = venv.unwrapped.core
+        rows = np.array([0, 2, 3, 5])
+        rngs = [np.random.default_rng(100 + int(r)) for r in rows]
+        if batched:
+            core.reset_rows(rows, rngs)
+        else:
+            for row, rng in zip(rows, rngs):
+                core.reset_row(int(row), rng)
+        return core, [rng.random() for rng in rngs]
+
+    (batched, after_b), (single, after_s) = core_after(True), core_after(False)
+    assert after_b == after_s  # the generators were drawn as far
+    a, b = batched.snapshot(), single.snapshot()
+    for name in ("states", "time", "motor_torque", "circulations", "task_state", "param_matrix", "terrain_rows"):
+        assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+    assert np.array_equal(a.normal_force, b.normal_force, equal_nan=True)
+    assert batched.observations().tobytes() == single.observations().tobytes()
+    assert (a.states[[0, 2, 3, 5], 0] == 0.0).all() and (a.states[[1, 4], 0] != 0.0).all()  # only those restarted

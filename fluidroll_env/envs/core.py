@@ -154,6 +154,38 @@ class FluidRollCore:
             bias = rng.standard_normal() * self.sim.hardware.row_settings[row].gyro_bias
             self.sim.start_sensors([row], [seed], [bias])
 
+    def reset_rows(self, rows, rngs) -> None:
+        """`reset_row` (without options) for each robot of ``rows``, robot ``rows[k]`` drawing from ``rngs[k]``.
+
+        The same numbers as one `reset_row` per robot, bit for bit: each robot's generator is
+        drawn in the same order; only the writes are shared. The vector envs' autoresets start
+        thousands of robots at once through it. With randomisation, a task that draws a terrain
+        per episode or the prototype's hardware, it is one `reset_row` per robot.
+        """
+        if self.randomize or self.task.makes_terrain or self.sim.hardware is not None:
+            for row, rng in zip(rows, rngs):
+                self.reset_row(int(row), rng)
+            return
+        rows = np.asarray(rows, dtype=np.int64)
+        terrain = self.settings.terrain
+        scale = self.settings.reset_noise_scale
+        noise = []
+        row_terrains = self.sim.row_terrains
+        for row, rng in zip(rows.tolist(), rngs):
+            if row_terrains[row] is not terrain:
+                self.sim.set_row_terrain(row, terrain)
+            noise.append(rng.uniform(-scale, scale, size=3))
+        starts = rest_state(len(rows))
+        starts[:, HORIZONTAL_POSITION] = self.task.start_position(terrain)
+        if len(rows):
+            starts[:, [GAMMA, THETA_DOT, GAMMA_DOT]] = noise
+        self.sim.start_rows(rows, starts)
+        if type(self.task).sample is Task.sample:  # no variables drawn: zeros, and the generators stay
+            self.sim.task_state[rows] = 0.0
+            return
+        for row, rng in zip(rows.tolist(), rngs):  # a task may read the robot's start
+            self.sim.task_state[row] = self.task.sample(rng, self.robots, row)
+
     def step(self, actions: np.ndarray, diagnostics: np.ndarray | None = None):
         """Advance every robot by one control step.
 

@@ -168,8 +168,7 @@ class FluidRollVectorEnv(VectorEnv):
             resetting = self._autoreset
             if resetting.any():
                 rows = np.flatnonzero(resetting)
-                for i in rows:
-                    self.core.reset_row(int(i), self._rng(int(i)))
+                self.core.reset_rows(rows, [self._rng(i) for i in rows.tolist()])
                 self.core.sim.diagnostics(rows, block)
                 self._steps[resetting] = 0
                 rewards = np.where(resetting, 0.0, rewards)
@@ -193,8 +192,7 @@ class FluidRollVectorEnv(VectorEnv):
                 final_info = self._vector_info(self.core.infos(block), terms, failed, done)
                 block = block.copy()  # the final info keeps its views of the old one
                 rows = np.flatnonzero(done)
-                for i in rows:
-                    self.core.reset_row(int(i), self._rng(int(i)))
+                self.core.reset_rows(rows, [self._rng(i) for i in rows.tolist()])
                 self.core.sim.diagnostics(rows, block)
                 self._steps[done] = 0
                 observations = self.core.observations()

@@ -290,6 +290,16 @@ class FluidRollSimulator:
         if self.hardware is not None:
             self.hardware.start_row(row, float(state[THETA_DOT]))
 
+    def start_rows(self, rows: np.ndarray, states: np.ndarray) -> None:
+        """`start_row` for robots ``rows`` (int array) from ``states`` (len(rows), 8) at once; no hardware."""
+        if self.hardware is not None:
+            raise ValueError("start_rows is for simulators without hardware: use start_row")
+        self.states[rows] = states
+        self.normal_force[rows] = np.nan
+        self.time[rows] = 0.0
+        self.motor_torque[rows] = 0.0
+        self.circulations[rows] = 0
+
     def start_sensors(self, rows, seeds, biases) -> None:
         """Seed the sensor noise of robots ``rows`` (uint64 ``seeds``), set their gyro ``biases`` (rad/s) and
         take their first readings (after `start_row`)."""
