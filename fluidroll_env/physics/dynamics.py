@@ -173,7 +173,7 @@ def level_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
     return theta_ddot, gamma_ddot, c, sn
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos_a, alpha_rate, p):
     """(θ̈, γ̈) in rad/s² from the rolling-body equations (5)–(6) on a terrain, docs/model.md §2 and §11,
     and c = cos(φ + α), sn = sin(φ + α), which `normal_force` needs too.
@@ -219,7 +219,7 @@ def normal_force(theta_dot, phi_dot, phi_ddot, c, sn, cos_a, alpha_rate, p):
     return p[P_CONTACT_INERTIA] * alpha_rate * theta_dot * theta_dot + core + p[P_ROBOT_WEIGHT] * cos_a
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def body_derivatives_at(theta, theta_dot, gamma, gamma_dot, pressure, pump_flow_speed, torque, sin_a, cos_a,
                         alpha_rate, p):
     """(θ̈, γ̈, c, sn) given the pressure at the core and the slope terms; the integrator's inner right-hand side

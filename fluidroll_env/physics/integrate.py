@@ -83,7 +83,7 @@ def stroke_reversal_time(rod_position, rod_velocity, stroke, accel, stroke_lengt
     return 2.0 * dist / denom
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def _stage_slope(x, terrain, radius, level, knot):
     """(sin α, cos α, α', knot) at a stage's X (docs/model.md §11): constants on the level plane, else from the
     terrain row, the knot search starting at ``knot``, the knot the previous stage found."""
@@ -92,7 +92,7 @@ def _stage_slope(x, terrain, radius, level, knot):
     return slope_terms_near(x, terrain, radius, knot)
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def rk4_body_substep(th, thd, ga, gad, x, h, pa, fa, pm, fm, pb, fb, drive, p, terrain, level, check, knot):
     """One classical RK4 substep of (θ, θ̇, γ, γ̇) and X over ``h`` s on the terrain row ``terrain``.
 

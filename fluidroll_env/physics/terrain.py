@@ -102,7 +102,7 @@ def path_shape(x, row):
     return shape_at(x, row, knot_index(x, row, -1))
 
 
-@njit(**_KERNEL)
+@njit(inline="always", **_KERNEL)
 def slope_terms_near(x, row, radius, hint):
     """`slope_terms` at ``x``, starting the knot search at ``hint``; also returns the knot found (the next hint)."""
     if row[T_KNOTS] == 0.0:
