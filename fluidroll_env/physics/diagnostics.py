@@ -37,7 +37,7 @@ NO_DIAGNOSTICS = np.empty((1, len(DIAGNOSTICS)))
 """What the kernels receive when nobody asked for diagnostics (never written)."""
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def write_diagnostics(i, states, params, terrains, time, torques, normal, out):
     """Robot ``i``'s diagnostics into ``out`` (a row of `DIAGNOSTICS`): its state, x = R θ (m), the height
     h(X) (m), slope angle α (rad) and normal force N (N, docs/model.md §11) under ``torques[i]`` (N·m, NaN

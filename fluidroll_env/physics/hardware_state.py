@@ -58,7 +58,7 @@ SENSORS = 2
 """Flag of `step_rows_hardware`: take a sensor reading after each step."""
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def _advance_command(state, lag, command, duration, max_torque, p, hw, terrain, dc, method, h_max, rtol, atol,
                      normal, report):
     """One command held over ``duration`` s: ``(passes, lag, impulse N·m·s, electrical J, mechanical J)``.

@@ -478,7 +478,7 @@ def level_end_force(th, thd, ga, gad, v, s, torque, p):
     return normal_force(thd, thd + gad, a + b, c, sn, 1.0, 0.0, p), c
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal, report):
     """Advance one robot's state (length-8 array, in place) by ``dt`` seconds at constant ``torque`` (N·m).
 

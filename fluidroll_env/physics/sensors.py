@@ -90,7 +90,7 @@ def splitmix64(state):
     return state, z ^ (z >> np.uint64(31))
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def normal_pair(rng, i):
     """Two independent standard normal numbers from robot ``i``'s generator state ``rng[i]`` (advanced twice)."""
     state, z1 = splitmix64(rng[i])
@@ -102,7 +102,7 @@ def normal_pair(rng, i):
     return radius * math.cos(_TWO_PI * u2), radius * math.sin(_TWO_PI * u2)
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def _wrap(angle):
     return (angle + math.pi) % _TWO_PI - math.pi
 
@@ -125,7 +125,7 @@ def accelerometer_tilt(theta, theta_dot, accel, x, terrain, radius, gravity):
     return theta - math.atan2(along, up)
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def take_reading(i, states, prev_theta_dot, hw, p, terrains, hw_state, rng, dt):
     """Robot ``i``'s sensors read its state: the readings shift one slot back and slot 0 gets the new one.
 
