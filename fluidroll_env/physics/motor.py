@@ -41,7 +41,7 @@ from .dynamics import (
     THETA_DOT,
 )
 from .hardware import H_LAG_RATE, H_NO_LOAD_SPEED, H_SCREW_SPEED_GAIN, H_STALL_TORQUE
-from .integrate import DOPRI5, FAILED, MAX_SEGMENTS, RK4, body_segment, finish_step
+from .integrate import DOPRI5, FAILED, MAX_SEGMENTS, RK4, body_segment, finish_step, rk4_segment
 from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
 from .rod import dc_reversal_time, dc_rod, dc_rod_motion
 from .terrain import T_CHECK_CONTACT
@@ -49,7 +49,7 @@ from .terrain import T_CHECK_CONTACT
 __all__ = ["advance_dc"]
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)
 def advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method, h_max, rtol, atol, normal, report):
     """Advance one robot's state (length-8 array, in place) by ``duration`` s under the DC motor's command.
 
@@ -111,8 +111,12 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method
         w1 = w0
         x1 = 0.0
         if seg > 0.0:
-            th, thd, ga, gad, x, k, energy, low = body_segment(th, thd, ga, gad, x, rod, drive, s, seg, method, h,
-                                                               rtol, atol, p, terrain, check)
+            if method == RK4:  # `body_segment`'s RK4 branch, called directly so that it is inlined here
+                th, thd, ga, gad, x, k, energy, low = rk4_segment(th, thd, ga, gad, x, rod, drive, s, seg, h, p,
+                                                                  terrain, check)
+            else:
+                th, thd, ga, gad, x, k, energy, low = body_segment(th, thd, ga, gad, x, rod, drive, s, seg, method,
+                                                                   h, rtol, atol, p, terrain, check)
             passes += k
             lowest = min(lowest, low)
             w1, x1, v1 = dc_rod_motion(rod, seg)
