@@ -7,7 +7,7 @@ t since the segment began; the integrator reads the rod and the pressure at the 
 tuple of 10 floats, built by `ideal_rod` or `dc_rod`:
 
 * the ideal torque source (``motor="torque"``, Eq. (8)): V_L(t) = V_0 + s k_rod |T_m| t, the
-  screw driven with |T_m|; the reversal time solves a quadratic (`integrate.stroke_reversal_time`);
+  screw driven with |T_m|; the reversal time solves a quadratic (`level.stroke_reversal_time`);
 * the DC motor (``motor="dc"``): the screw turns at ω = (2π/ℓ) w and the motor gives
   T = T_stall (v − ω/ω_0) in the stroke direction, where v ≥ 0 is the applied voltage
   fraction (|u| of the command u, whose sign sets the valves): either v = |u| at once, or
