@@ -61,17 +61,25 @@ def recorded_starts(monkeypatch):
     starts: dict[int, list[bytes]] = {}
     seeds: list = []
     reset_row = FluidRollCore.reset_row
+    reset_rows = FluidRollCore.reset_rows
     reset = FluidRollVectorEnv.reset
 
     def recording_reset_row(self, row, rng, options=None):
         reset_row(self, row, rng, options)
         starts.setdefault(id(self), []).append(start_key(self, row))
 
+    def recording_reset_rows(self, rows, rngs):  # the vector envs' autoresets (it may call reset_row)
+        before = len(starts.get(id(self), []))
+        reset_rows(self, rows, rngs)
+        if len(starts.get(id(self), [])) == before:
+            starts.setdefault(id(self), []).extend(start_key(self, int(row)) for row in rows)
+
     def recording_reset(self, *, seed=None, options=None):
         seeds.append(seed)
         return reset(self, seed=seed, options=options)
 
     monkeypatch.setattr(FluidRollCore, "reset_row", recording_reset_row)
+    monkeypatch.setattr(FluidRollCore, "reset_rows", recording_reset_rows)
     monkeypatch.setattr(FluidRollVectorEnv, "reset", recording_reset)
     return starts, seeds
 

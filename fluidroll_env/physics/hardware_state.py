@@ -82,8 +82,8 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
 
     ``flags`` combines `DC_MOTOR` and `SENSORS`; ``terrains`` are the robots' terrain rows.
     ``motor_torque`` receives the mean signed motor torque over the step (N·m), ``normal`` the
-    normal force at its end under the command then acting (N, docs/model.md §11; with ``report`` or on a
-    terrain that checks contact, else NaN: `diagnostics.write_diagnostics` computes it when asked). A robot
+    normal force at its end under the command then acting (N, docs/model.md §11; always, since only the step
+    knows the motor's torque at its end: the first part of a step split by a latency skips it). A robot
     whose step is refused, because its integration failed or, on a terrain that checks contact,
     the carrier would have left the ground, is left exactly as it was (state, delay line, lag,
     clock, readings), with ``passes`` `integrate.FAILED` or `integrate.LOST_CONTACT`. With
@@ -111,12 +111,12 @@ def step_rows_hardware(states, actions, params, terrains, passes, prev_theta, ti
             n2, lag2, imp2, el2, mech2 = n1, lag1, 0.0, 0.0, 0.0
             if n1 >= 0:
                 n2, lag2, imp2, el2, mech2 = _advance_command(state, lag1, row[k], dt - first, max_torque, p, h,
-                                                              terrain, dc, method, h_max, rtol, atol, n_out, report)
+                                                              terrain, dc, method, h_max, rtol, atol, n_out, True)
             total = n1 + n2 if n2 >= 0 else n2  # else the refused part's code
             new_lag, impulse, electrical, mechanical = lag2, imp1 + imp2, el1 + el2, mech1 + mech2
         else:
             total, new_lag, impulse, electrical, mechanical = _advance_command(
-                state, row[S_LAG], row[k], dt, max_torque, p, h, terrain, dc, method, h_max, rtol, atol, n_out, report)
+                state, row[S_LAG], row[k], dt, max_torque, p, h, terrain, dc, method, h_max, rtol, atol, n_out, True)
         prev_theta[i] = saved[THETA]
         if total < 0:  # undo the step: the state and the delay line stay as they were
             for j in range(STATE_SIZE):
