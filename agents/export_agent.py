@@ -3,14 +3,19 @@
     python agents/export_agent.py logs/ppo/FluidRoll-v0_1 agents/pretrained/ppo-FluidRoll-v0
     python agents/export_agent.py benchmark/FluidRoll-v0/runs/ppo/seed_3 agents/pretrained/ppo-FluidRoll-v0
     python agents/export_agent.py --model best logs/ppo/FluidRoll-v0_1 agents/pretrained/ppo-FluidRoll-v0
+    python agents/export_agent.py runs/student-0 agents/pretrained/student-FluidRollPrototype-v0  # a DAgger student
     python agents/export_agent.py --refresh agents/pretrained/ppo-FluidRoll-v0     # re-measure a shipped agent
 
-The run folder is any train.py run, a multi-seed benchmark's seed folder included. It writes
+The run folder is any train.py run, a multi-seed benchmark's seed folder included, or the output
+folder of ``python -m fluidroll_env.train.distill`` (a student distilled from a teacher). It writes
 ``<name>.zip`` (the run's final model ``<env>.zip`` by default, or ``--model best``, the best
 checkpoint of the evaluations during training; with observation normalisation its statistics go
 beside it as ``<name>_vecnormalize.pkl``) and ``<name>.json``:
 
 * ``command``: the exact train.py command of the run; ``run``: its final step count and seconds;
+  for a distilled student the distill command, with ``teacher`` (the teacher's train.py command,
+  its step count and seconds) and ``distill`` (the env steps of DAgger, its seconds, the settings
+  and each iteration's loss); the student's model counts no PPO steps (0) of its own;
 * ``checkpoint``: the file shipped, ``kind`` ("final" or "best"), its own ``num_timesteps`` (read
   from the model), and for the best checkpoint the model-selection episodes it was chosen on
   (``selected_on``: seeds, mean return, never the test episodes);
@@ -72,6 +77,44 @@ def selection_record(run_dir: str, args: dict) -> dict | None:
             "rule": "the highest mean return of the evaluations during training (the first, on ties)"}
 
 
+def distill_record(run_dir: str, args: dict) -> tuple[dict, dict] | None:
+    """A distilled student's teacher and distillation: ``(teacher, distill)`` from ``distill.json``, or None.
+
+    The teacher's path in it is relative to the folder the distillation ran in, which is the run folder
+    with the ``--out`` it was given taken off its end (the run folder may have moved with that folder)."""
+    path = os.path.join(run_dir, "distill.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path, encoding="utf-8") as f:
+        run = json.load(f)
+    settings = dict(args.get("distill") or {})
+    teacher = run["teacher"]
+    if not os.path.isabs(teacher):
+        here, out = os.path.abspath(run_dir), os.path.normpath(settings.get("out", ""))
+        base = here[:-len(out)] if out not in ("", ".") and here.endswith(os.sep + out) else os.getcwd()
+        teacher = os.path.join(base, teacher)
+    source = resolve_agent(teacher)
+    if source["run_dir"] is None:
+        raise ValueError(f"{run_dir}: its teacher {run['teacher']} is not in a train.py run folder")
+    params_dir = os.path.join(source["run_dir"], source["env_id"])
+    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
+        command = f.read().strip()
+    summary = {}
+    if os.path.isfile(os.path.join(params_dir, "summary.json")):
+        with open(os.path.join(params_dir, "summary.json"), encoding="utf-8") as f:
+            summary = json.load(f)
+    from fluidroll_env.control.agents import read_zoo_yaml
+
+    config = read_zoo_yaml(os.path.join(params_dir, "config.yml")) or {}
+    teacher_record = {"command": command, "model": os.path.basename(source["model"]), "policy": config.get("policy"),
+                      "num_timesteps": model_steps(source["model"]), "train_seconds": summary.get("seconds")}
+    for key in ("teacher", "out", "progress"):
+        settings.pop(key, None)
+    distill = {"env_steps": run["env_steps"], "seconds": run["seconds"], "settings": settings,
+               "iterations": run["iterations"]}
+    return teacher_record, distill
+
+
 def evaluation_record(env_id: str, env_kwargs: dict, agent: str, episodes: int, baselines: list[str]) -> dict:
     seeds = benchmark_seeds(episodes)
     results = evaluate(env_id, [agent, *baselines], episodes=episodes, seed=seeds[0], env_kwargs=env_kwargs, out=None,
@@ -124,6 +167,10 @@ def export(run_dir: str, name: str, model: str, episodes: int, baselines: list[s
         "seed_protocol": {"training_seeds": f"sub-env i seeded 1,000,000 + 10,000 × {args.get('seed', 0)} + i",
                           "selection_seeds": "10,000 + j", "test_seeds": "0-99"},
     }
+    distilled = distill_record(source["run_dir"], args)
+    if distilled is not None:
+        record["teacher"], record["distill"] = distilled
+        record["seed_protocol"]["selection_seeds"] = "10,000 + j (the teacher's evaluations during training)"
     record["runtime"] = runtime_record(env_id, record["env_kwargs"], name + ".zip")
     record["evaluation"] = evaluation_record(env_id, record["env_kwargs"], name + ".zip", episodes,
                                              baselines or list(BASELINES))

@@ -74,3 +74,47 @@ def test_bad_options_and_teachers_are_named(teacher, tmp_path, capsys):
     plain.save(str(tmp_path / "plain.zip"))
     assert main(["--teacher", str(tmp_path / "plain.zip"), "--out", str(tmp_path / "c")]) == 2
     assert "not TeacherMlpPolicy" in capsys.readouterr().err
+
+
+def test_a_distilled_student_ships_with_its_teacher_and_distillation(tmp_path, monkeypatch):
+    """agents/export_agent.py ships a student's run folder: the record names the distill command, the teacher's
+    train.py command and step count (found from the folder the distillation ran in, after the folders moved),
+    the DAgger steps, and that the student needs the sensors alone (no estimator, no privileged critic)."""
+    import shutil
+    import sys
+
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)  # relative paths, as a user's runs/ folder
+    teacher_argv = ["train.py", "--algo", "ppo", "--env", ENV, "-conf", "teacher.yml", "-f", "runs/teacher"]
+    with open(os.path.join(HYPERPARAMS, "teacher", "ppo.yml")) as f:
+        (work / "teacher.yml").write_text(f.read())
+    trained = train(TrainConfig(algo="ppo", env=ENV, conf_file="teacher.yml", n_timesteps=512, n_envs=2, eval_freq=-1,
+                                log_folder="runs/teacher", progress=False, verbose=0,
+                                hyperparams={"n_steps": 256, "batch_size": 256, "n_epochs": 1}),
+                    HYPERPARAMS, argv=teacher_argv)
+    teacher_model = os.path.relpath(trained["model_path"], work)
+    argv = ["--teacher", teacher_model, "--out", "runs/student", "--n-envs", "2", "--iterations", "2",
+            "--steps-per-iteration", "200", "--no-progress"]
+    assert main(argv) == 0
+    moved = tmp_path / "elsewhere"
+    shutil.move(str(work), str(moved))
+    monkeypatch.chdir(tmp_path)
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "agents"))
+    import export_agent
+
+    name = str(tmp_path / "shipped" / "student")
+    assert export_agent.main([str(moved / "runs" / "student"), name, "--episodes", "1", "--baselines",
+                              "const:0.27"]) == 0
+    record = json.load(open(name + ".json"))
+    assert record["command"].startswith("python -m fluidroll_env.train.distill --teacher runs/teacher/")
+    assert record["teacher"]["command"] == "python " + " ".join(teacher_argv)
+    assert record["teacher"]["policy"] == "TeacherMlpPolicy"
+    assert record["teacher"]["num_timesteps"] == trained["num_timesteps"] >= 512
+    assert record["distill"]["env_steps"] == 400 and len(record["distill"]["iterations"]) == 2
+    assert record["distill"]["settings"]["frame_stack"] == 4
+    assert record["num_timesteps"] == record["checkpoint"]["num_timesteps"] == record["run"]["num_timesteps"] == 0
+    runtime = record["runtime"]
+    assert runtime["frame_stack"] == 4 and not runtime["needs_estimator"] and not runtime["privileged_critic"]
+    assert runtime["residual"] is None and runtime["policy"] == "ActorCriticPolicy"
+    assert os.path.isfile(name + ".zip")

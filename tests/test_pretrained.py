@@ -23,12 +23,19 @@ def record_of(name: str) -> dict:
 
 
 def test_every_shipped_agent_has_its_record():
-    """Each .zip has a JSON with the train.py command, the env, the checkpoint it is, and its evaluation on
-    the test episodes 0-19; the checkpoint's step count is the model file's own."""
+    """Each .zip has a JSON with the train.py command (a distilled student: the distill command and its teacher's
+    train.py command), the env, the checkpoint it is, and its evaluation on the test episodes 0-19; the
+    checkpoint's step count is the model file's own."""
     assert {"ppo-FluidRoll-v0", "sac-FluidRoll-v0", "ppo-FluidRollSpeed-v0", "ppo-FluidRollGoal-v0"} <= set(AGENTS)
     for name in AGENTS:
         record = record_of(name)
-        assert record["command"].startswith("python train.py")
+        if "distill" in record:  # learned from a teacher's labels: its model counts no PPO steps of its own
+            assert record["command"].startswith("python -m fluidroll_env.train.distill --teacher ")
+            assert record["teacher"]["command"].startswith("python train.py")
+            assert record["teacher"]["policy"] == "TeacherMlpPolicy" and record["teacher"]["num_timesteps"] > 0
+            assert record["distill"]["env_steps"] > 0 and record["num_timesteps"] == 0
+        else:
+            assert record["command"].startswith("python train.py")
         assert record["env_id"] in gym.registry
         assert record["evaluation"]["episodes"] == 20 and record["evaluation"]["seeds"] == list(range(20))
         with zipfile.ZipFile(os.path.join(PRETRAINED, name + ".zip")) as archive:
