@@ -77,6 +77,17 @@ def selection_record(run_dir: str, args: dict) -> dict | None:
             "rule": "the highest mean return of the evaluations during training (the first, on ties)"}
 
 
+def run_command_and_summary(params_dir: str) -> tuple[str, dict]:
+    """The train.py command a run folder's ``<env id>`` folder recorded, and its summary ({} if none)."""
+    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
+        command = f.read().strip()
+    summary = {}
+    if os.path.isfile(os.path.join(params_dir, "summary.json")):
+        with open(os.path.join(params_dir, "summary.json"), encoding="utf-8") as f:
+            summary = json.load(f)
+    return command, summary
+
+
 def distill_record(run_dir: str, args: dict) -> tuple[dict, dict] | None:
     """A distilled student's teacher and distillation: ``(teacher, distill)`` from ``distill.json``, or None.
 
@@ -97,12 +108,7 @@ def distill_record(run_dir: str, args: dict) -> tuple[dict, dict] | None:
     if source["run_dir"] is None:
         raise ValueError(f"{run_dir}: its teacher {run['teacher']} is not in a train.py run folder")
     params_dir = os.path.join(source["run_dir"], source["env_id"])
-    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
-        command = f.read().strip()
-    summary = {}
-    if os.path.isfile(os.path.join(params_dir, "summary.json")):
-        with open(os.path.join(params_dir, "summary.json"), encoding="utf-8") as f:
-            summary = json.load(f)
+    command, summary = run_command_and_summary(params_dir)
     from fluidroll_env.control.agents import read_zoo_yaml
 
     config = read_zoo_yaml(os.path.join(params_dir, "config.yml")) or {}
@@ -137,12 +143,7 @@ def export(run_dir: str, name: str, model: str, episodes: int, baselines: list[s
     source = resolve_agent(run_dir)
     env_id = source["env_id"] or "FluidRoll-v0"
     params_dir = os.path.join(source["run_dir"], env_id)
-    with open(os.path.join(params_dir, "command.txt"), encoding="utf-8") as f:
-        command = f.read().strip()
-    summary = {}
-    if os.path.isfile(os.path.join(params_dir, "summary.json")):
-        with open(os.path.join(params_dir, "summary.json"), encoding="utf-8") as f:
-            summary = json.load(f)
+    command, summary = run_command_and_summary(params_dir)
     args = {}
     if os.path.isfile(os.path.join(params_dir, "args.yml")):
         from fluidroll_env.control.agents import read_zoo_yaml
