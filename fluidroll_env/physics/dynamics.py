@@ -147,6 +147,17 @@ def core_torque_scalar(gamma_dot, rod_velocity, stroke, torque, p):
     return torque_from_pressure(gamma_dot, p_p, v_p, torque, p)
 
 
+@njit(inline="always", **KERNEL_OPTIONS)
+def solve_body_rows(b1, b2, c, a, b, inertia_c):
+    """(θ̈, γ̈) from the rows of Eqs. (5)–(6), M11 θ̈ + M12 γ̈ = ``b1`` (row γ) and M21 θ̈ + M22 γ̈ = ``b2``
+    (row θ), with M11 = M22 = a − b c, M12 = a and M21 = ``inertia_c`` − 2 b c (``c`` the cosine of the
+    core's angle to the path's normal; a = m_c r², b = m_c R r); the determinant is always negative."""
+    m11 = a - b * c  # = M22
+    m21 = inertia_c - 2.0 * b * c
+    inv_det = 1.0 / (m11 * m11 - a * m21)
+    return (b1 * m11 - a * b2) * inv_det, (m11 * b2 - m21 * b1) * inv_det
+
+
 @njit(**KERNEL_OPTIONS)
 def level_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
     """(θ̈, γ̈, cos φ, sin φ) on level ground: the rolling-body equations (5)–(6), docs/model.md §2.
@@ -165,11 +176,7 @@ def level_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, p):
     grav = p[P_GRAVITY_TORQUE] * sn  # apparent mass, Eq. (22)
     b1 = tau_gamma - grav  # row of γ
     b2 = -b * phi_dot * phi_dot * sn - grav  # row of θ
-    m11 = a - b * c  # = M22
-    m21 = p[P_INERTIA_C] - 2.0 * b * c
-    inv_det = 1.0 / (m11 * m11 - a * m21)
-    theta_ddot = (b1 * m11 - a * b2) * inv_det
-    gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
+    theta_ddot, gamma_ddot = solve_body_rows(b1, b2, c, a, b, p[P_INERTIA_C])
     return theta_ddot, gamma_ddot, c, sn
 
 
@@ -200,11 +207,7 @@ def body_accelerations(theta, theta_dot, gamma, gamma_dot, tau_gamma, sin_a, cos
     weight = p[P_PATH_WEIGHT] * sin_a  # W
     b1 = tau_gamma - grav - curvature
     b2 = -b * phi_dot * phi_dot * sn - grav - curvature - weight
-    m11 = a - b * c  # = M22
-    m21 = p[P_INERTIA_C] - 2.0 * b * c
-    inv_det = 1.0 / (m11 * m11 - a * m21)
-    theta_ddot = (b1 * m11 - a * b2) * inv_det
-    gamma_ddot = (m11 * b2 - m21 * b1) * inv_det
+    theta_ddot, gamma_ddot = solve_body_rows(b1, b2, c, a, b, p[P_INERTIA_C])
     return theta_ddot, gamma_ddot, c, sn
 
 
