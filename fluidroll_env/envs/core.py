@@ -37,6 +37,9 @@ STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "horizontal_pos
 MAX_START_RATE = 50.0
 """Largest |θ̇(0)| and |γ̇(0)| (rad/s) that ``reset(options={"state": ...})`` accepts."""
 
+START_NOISE_COLUMNS = [GAMMA, THETA_DOT, GAMMA_DOT]
+"""The state columns a noisy start draws, in the order drawn: γ (θ = 0, so φ = γ), θ̇, γ̇."""
+
 
 class FluidRollCore:
     """N robots doing one task: the simulator, the task, randomisation and observations.
@@ -139,10 +142,7 @@ class FluidRollCore:
         start[HORIZONTAL_POSITION] = self.task.start_position(terrain)
         if state_opts is None:
             scale = self.settings.reset_noise_scale
-            noise = rng.uniform(-scale, scale, size=3)
-            start[GAMMA] = noise[0]  # θ = 0, so φ = γ
-            start[THETA_DOT] = noise[1]
-            start[GAMMA_DOT] = noise[2]
+            start[START_NOISE_COLUMNS] = rng.uniform(-scale, scale, size=len(START_NOISE_COLUMNS))
         else:
             for key, column in zip(STATE_OPTION_KEYS, (THETA, THETA_DOT, GAMMA, GAMMA_DOT, HORIZONTAL_POSITION)):
                 if key in state_opts:
@@ -174,11 +174,11 @@ class FluidRollCore:
         for row, rng in zip(rows.tolist(), rngs):
             if row_terrains[row] is not terrain:
                 self.sim.set_row_terrain(row, terrain)
-            noise.append(rng.uniform(-scale, scale, size=3))
+            noise.append(rng.uniform(-scale, scale, size=len(START_NOISE_COLUMNS)))
         starts = rest_state(len(rows))
         starts[:, HORIZONTAL_POSITION] = self.task.start_position(terrain)
         if len(rows):
-            starts[:, [GAMMA, THETA_DOT, GAMMA_DOT]] = noise
+            starts[:, START_NOISE_COLUMNS] = noise
         self.sim.start_rows(rows, starts)
         if type(self.task).sample is Task.sample:  # no variables drawn: zeros, and the generators stay
             self.sim.task_state[rows] = 0.0
