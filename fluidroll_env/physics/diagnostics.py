@@ -17,6 +17,7 @@ from .dynamics import (
     GAMMA_DOT,
     HORIZONTAL_POSITION,
     KERNEL_OPTIONS,
+    ROD_POSITION,
     ROD_VELOCITY,
     STROKE,
     THETA,
@@ -26,7 +27,7 @@ from .dynamics import (
 from .kernel_parameters import P_BODY_RADIUS
 from .terrain import T_KNOTS, path_shape
 
-__all__ = ["DIAGNOSTICS", "D_UPPER", "NO_DIAGNOSTICS", "write_diagnostics"]
+__all__ = ["DIAGNOSTICS", "D_UPPER", "NO_DIAGNOSTICS", "fill_diagnostics", "write_diagnostics"]
 
 DIAGNOSTICS = ("theta", "theta_dot", "gamma", "gamma_dot", "rod_position", "rod_velocity", "stroke", "x",
                "horizontal_position", "height", "slope_angle", "normal_force", "time", "motor_torque",
@@ -38,29 +39,44 @@ NO_DIAGNOSTICS = np.empty((1, len(DIAGNOSTICS)))
 
 
 @njit(inline="always", **KERNEL_OPTIONS)
+def fill_diagnostics(out, th, thd, ga, gad, rod_position, rod_velocity, stroke, x_rolled, x, height, slope, force,
+                     clock, torque, cos_phi):
+    """One row of `DIAGNOSTICS` into ``out``, in its column order, from its values: the state (θ, θ̇, γ, γ̇, D_L,
+    V_L, s), x = R θ (m), X (m), h(X) (m), α (rad), N (N), the clock (s), the torque (N·m); the last
+    column is 1.0 if the core is in the upper half (``cos_phi`` = cos φ < 0)."""
+    out[0] = th
+    out[1] = thd
+    out[2] = ga
+    out[3] = gad
+    out[4] = rod_position
+    out[5] = rod_velocity
+    out[6] = stroke
+    out[7] = x_rolled
+    out[8] = x
+    out[9] = height
+    out[10] = slope
+    out[11] = force
+    out[12] = clock
+    out[13] = torque
+    out[14] = 1.0 if cos_phi < 0.0 else 0.0
+
+
+@njit(inline="always", **KERNEL_OPTIONS)
 def write_diagnostics(i, states, params, terrains, time, torques, normal, out):
     """Robot ``i``'s diagnostics into ``out`` (a row of `DIAGNOSTICS`): its state, x = R θ (m), the height
     h(X) (m), slope angle α (rad) and normal force N (N, docs/model.md §11) under ``torques[i]`` (N·m, NaN
     in ``normal[i]``: computed here), its clock (s), that torque and 1.0 if the core is in the upper half."""
     s = states[i]
-    for j in range(7):
-        out[j] = s[j]
-    out[7] = params[i, P_BODY_RADIUS] * s[THETA]
     x = s[HORIZONTAL_POSITION]
-    out[8] = x
     terrain = terrains[i]
-    if terrain[T_KNOTS] == 0.0:  # the flat plane: h = 0, α = 0
-        out[9] = 0.0
-        out[10] = 0.0
-    else:
-        h, dh, _ = path_shape(x, terrain)
-        out[9] = h
-        out[10] = math.atan(dh)
+    height = slope = 0.0  # the flat plane: h = 0, α = 0
+    if terrain[T_KNOTS] != 0.0:
+        height, dh, _ = path_shape(x, terrain)
+        slope = math.atan(dh)
     n = normal[i]
     if n != n:
         n = contact_force_at(s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], x, s[ROD_VELOCITY], s[STROKE],
                              torques[i], params[i], terrain)
-    out[11] = n
-    out[12] = time[i]
-    out[13] = torques[i]
-    out[14] = 1.0 if math.cos(s[THETA] + s[GAMMA]) < 0.0 else 0.0
+    fill_diagnostics(out, s[THETA], s[THETA_DOT], s[GAMMA], s[GAMMA_DOT], s[ROD_POSITION], s[ROD_VELOCITY],
+                     s[STROKE], params[i, P_BODY_RADIUS] * s[THETA], x, height, slope, n, time[i], torques[i],
+                     math.cos(s[THETA] + s[GAMMA]))

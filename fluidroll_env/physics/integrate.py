@@ -67,7 +67,8 @@ from .terrain import T_CHECK_CONTACT, T_KNOTS, slope_terms, slope_terms_near
 
 __all__ = ["advance", "advance_inplace", "advance_one", "run_rows", "stroke_reversal_time", "rk4_segment",
            "dopri5_segment", "body_segment", "advance_level", "advance_segments", "level_end_force",
-           "next_segment", "rod_after", "step_failed", "finish_step", "RK4", "DOPRI5", "LOST_CONTACT", "FAILED"]
+           "next_segment", "rod_after", "resolved_method", "takes_level_path", "step_failed", "finish_step", "RK4",
+           "DOPRI5", "LOST_CONTACT", "FAILED"]
 
 RK4, DOPRI5 = 1, 2
 """Method codes of `IntegratorSettings.code` (0 is "auto")."""
@@ -324,7 +325,7 @@ def dopri5_segment(y, rod, drive, stroke, duration, rtol, atol, p, terrain, chec
     return passes, energy, lowest
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(inline="always", **KERNEL_OPTIONS)  # a dispatch: inlined, its segments stay calls
 def body_segment(th, thd, ga, gad, x, rod, drive, stroke, duration, method, h_max, rtol, atol, p, terrain, check):
     """One stretch between stroke reversals with the method ``method`` (`RK4` or `DOPRI5`; never 0).
 
@@ -345,6 +346,22 @@ FAILED = -1
 """What `advance_one` returns when the integration failed (non-finite or exploding state)."""
 LOST_CONTACT = -2
 """What `advance_one` returns when the normal force turned negative (docs/model.md §11 Contact)."""
+
+
+@njit(**KERNEL_OPTIONS)
+def resolved_method(method, p):
+    """The integration method code for a robot with parameter row ``p``: ``method``, or for 0 ("auto")
+    `DOPRI5` with the ``"pump"`` Reynolds variant and `RK4` otherwise."""
+    if method == 0:
+        return DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4
+    return method
+
+
+@njit(**KERNEL_OPTIONS)
+def takes_level_path(method, terrain):
+    """Whether a step by ``method`` (resolved) on the terrain row ``terrain`` is the flat plane's hot path,
+    `advance_level`: RK4, level ground, no contact check."""
+    return method == RK4 and terrain[T_KNOTS] == 0.0 and not terrain[T_CHECK_CONTACT] > 0.5
 
 
 @njit(**KERNEL_OPTIONS)
@@ -426,12 +443,11 @@ def advance_one(state, torque, dt, p, terrain, method, h_max, rtol, atol, normal
     ``normal[0]`` receives the normal force at the end of an accepted step (N) on a terrain that
     checks contact, or with ``report`` on any, NaN otherwise (`finish_step`).
     """
-    if method == 0:
-        method = DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4
+    method = resolved_method(method, p)
     check = terrain[T_CHECK_CONTACT] > 0.5
     th, thd, ga, gad, x = state[THETA], state[THETA_DOT], state[GAMMA], state[GAMMA_DOT], state[HORIZONTAL_POSITION]
     d, v, s = state[ROD_POSITION], state[ROD_VELOCITY], state[STROKE]
-    if method == RK4 and terrain[T_KNOTS] == 0.0 and not check:  # the flat plane's hot path
+    if takes_level_path(method, terrain):
         th, thd, ga, gad, x, d, v, s, passes, remaining = advance_level(th, thd, ga, gad, x, d, v, s, torque, dt,
                                                                         p, h_max)
         lowest = math.inf

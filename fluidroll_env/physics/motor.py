@@ -41,8 +41,8 @@ from .dynamics import (
     THETA_DOT,
 )
 from .hardware import H_LAG_RATE, H_NO_LOAD_SPEED, H_SCREW_SPEED_GAIN, H_STALL_TORQUE
-from .integrate import DOPRI5, FAILED, MAX_SEGMENTS, RK4, body_segment, finish_step, rk4_segment
-from .kernel_parameters import P_PUMP_REYNOLDS, P_ROD_GAIN, P_STROKE_LENGTH
+from .integrate import FAILED, MAX_SEGMENTS, body_segment, finish_step, resolved_method
+from .kernel_parameters import P_ROD_GAIN, P_STROKE_LENGTH
 from .rod import dc_reversal_time, dc_rod, dc_rod_motion
 from .terrain import T_CHECK_CONTACT
 
@@ -69,8 +69,7 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method
     integral of the signed motor torque over the time (N·m·s), the electrical energy the
     motor drew and the mechanical work it did on the screw (J; both negative while it brakes).
     """
-    if method == 0:
-        method = DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4
+    method = resolved_method(method, p)
     stall = hw[H_STALL_TORQUE] if hw[H_STALL_TORQUE] > 0.0 else max_torque
     no_load = hw[H_NO_LOAD_SPEED]
     lag_rate = hw[H_LAG_RATE]
@@ -111,12 +110,8 @@ def advance_dc(state, lag, command, duration, max_torque, p, hw, terrain, method
         w1 = w0
         x1 = 0.0
         if seg > 0.0:
-            if method == RK4:  # `body_segment`'s RK4 branch, called directly so that it is inlined here
-                th, thd, ga, gad, x, k, energy, low = rk4_segment(th, thd, ga, gad, x, rod, drive, s, seg, h, p,
-                                                                  terrain, check)
-            else:
-                th, thd, ga, gad, x, k, energy, low = body_segment(th, thd, ga, gad, x, rod, drive, s, seg, method,
-                                                                   h, rtol, atol, p, terrain, check)
+            th, thd, ga, gad, x, k, energy, low = body_segment(th, thd, ga, gad, x, rod, drive, s, seg, method, h,
+                                                               rtol, atol, p, terrain, check)
             passes += k
             lowest = min(lowest, low)
             w1, x1, v1 = dc_rod_motion(rod, seg)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .diagnostics import D_UPPER, DIAGNOSTICS, NO_DIAGNOSTICS, write_diagnostics
+from .diagnostics import D_UPPER, DIAGNOSTICS, NO_DIAGNOSTICS, fill_diagnostics, write_diagnostics
 from .dynamics import (
     GAMMA,
     GAMMA_DOT,
@@ -30,21 +30,21 @@ from .dynamics import (
 )
 from .hardware_state import DC_MOTOR, SENSORS, HardwareSnapshot, HardwareState, step_rows_hardware
 from .integrate import (
-    DOPRI5,
     FAILED,
     LOST_CONTACT,
-    RK4,
     advance_level,
     advance_one,
     level_end_force,
+    resolved_method,
     run_rows,
     step_failed,
+    takes_level_path,
 )
-from .kernel_parameters import P_BODY_RADIUS, P_PUMP_REYNOLDS, kernel_parameters, params_matrix
+from .kernel_parameters import P_BODY_RADIUS, kernel_parameters, params_matrix
 from .params import FluidRollParams
 from .robot_terrains import RobotTerrains, padded
 from .settings import EnvSettings
-from .terrain import T_CHECK_CONTACT, T_KNOTS, Terrain
+from .terrain import Terrain
 
 __all__ = ["FluidRollSimulator", "Snapshot", "DIAGNOSTICS"]
 
@@ -56,7 +56,7 @@ def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circ
     each robot's `DIAGNOSTICS` row into ``diagnostics`` right after its step.
 
     A robot on the flat plane stepped by RK4 (the common case) takes the hot path: its state in
-    registers through `advance_segments`, its end's normal force from `level_end_force` and its
+    registers through `advance_level`, its end's normal force from `level_end_force` and its
     diagnostics written here; every other robot goes through `advance_one`. Both compute the
     same numbers the same way.
     """
@@ -67,9 +67,7 @@ def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circ
         torque = actions[i] * max_torque
         motor_torque[i] = torque
         p = params[i]
-        m = method if method != 0 else (DOPRI5 if p[P_PUMP_REYNOLDS] > 0.5 else RK4)
-        flat = terrains[i, T_KNOTS] == 0.0 and not terrains[i, T_CHECK_CONTACT] > 0.5
-        if not (flat and m == RK4):
+        if not takes_level_path(resolved_method(method, p), terrains[i]):
             k = advance_one(states[i], torque, dt, p, terrains[i], method, h_max, rtol, atol, end_normal, report)
             normal[i] = end_normal[0]
             passes[i] = k
@@ -99,25 +97,11 @@ def _step_rows(states, actions, params, terrains, passes, prev_theta, time, circ
         passes[i] = k
         time[i] += dt
         circulations[i] += k
-        if report:  # `write_diagnostics` on the flat plane, from the registers
+        if report:  # `write_diagnostics` on the flat plane (h = 0, α = 0), from the registers
             force, cos_phi = level_end_force(th, thd, ga, gad, v, s, torque, p)
             normal[i] = force
-            out = diagnostics[i]
-            out[0] = th
-            out[1] = thd
-            out[2] = ga
-            out[3] = gad
-            out[4] = d
-            out[5] = v
-            out[6] = s
-            out[7] = p[P_BODY_RADIUS] * th
-            out[8] = x
-            out[9] = 0.0  # h = 0, α = 0
-            out[10] = 0.0
-            out[11] = force
-            out[12] = time[i]
-            out[13] = torque
-            out[14] = 1.0 if cos_phi < 0.0 else 0.0
+            fill_diagnostics(diagnostics[i], th, thd, ga, gad, d, v, s, p[P_BODY_RADIUS] * th, x, 0.0, 0.0, force,
+                             time[i], torque, cos_phi)
 
 
 @njit(**KERNEL_OPTIONS)
