@@ -39,12 +39,14 @@ def teacher(tmp_path_factory):
 def test_the_student_learns_the_teachers_labels_from_the_sensors_alone(teacher, tmp_path):
     out = str(tmp_path / "student")
     config = DistillConfig(teacher=teacher, out=out, n_envs=4, iterations=3, steps_per_iteration=400, epochs=30,
-                           batch_size=64, learning_rate=3e-3, progress=False)
+                           batch_size=64, learning_rate=3e-3, net_arch=(48, 32), progress=False)
     result = distill(config)
     history = json.load(open(os.path.join(out, "distill.json")))["iterations"]
     assert [h["beta"] for h in history] == [1.0, 0.0, 0.0] and history[-1]["samples"] == 1200
     agent = make_controller(out)  # evaluate.py's spec: the run folder
     assert agent.model.observation_space.shape == (36,) and not agent.details()["privileged_critic"]
+    widths = [m.out_features for m in agent.model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")]
+    assert widths == [48, 32]  # the student's hidden layers, as asked
     env = gym.make(ENV)
     obs, info = env.reset(seed=0)
     agent.reset(env)
@@ -70,6 +72,8 @@ def test_bad_options_and_teachers_are_named(teacher, tmp_path, capsys):
     assert "iterations must be a positive integer" in capsys.readouterr().err
     assert main(["--teacher", teacher, "--out", str(tmp_path / "b"), "--beta", "1.5"]) == 2
     assert "beta must lie in [0, 1]" in capsys.readouterr().err
+    assert main(["--teacher", teacher, "--out", str(tmp_path / "b"), "--net-arch", "64", "0"]) == 2
+    assert "net_arch must be one or more positive layer widths" in capsys.readouterr().err
     plain = PPO("MlpPolicy", FluidRollVecEnv(2, ENV, seed=0), n_steps=8, batch_size=16)
     plain.save(str(tmp_path / "plain.zip"))
     assert main(["--teacher", str(tmp_path / "plain.zip"), "--out", str(tmp_path / "c")]) == 2

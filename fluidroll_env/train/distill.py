@@ -88,6 +88,8 @@ def _check(config: DistillConfig) -> None:
         value = getattr(config, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"distill {name} must be a positive integer, got {value!r}")
+    if not config.net_arch or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in config.net_arch):
+        raise ValueError(f"distill net_arch must be one or more positive layer widths, got {config.net_arch!r}")
     for name in ("beta", "beta_decay"):
         value = getattr(config, name)
         if not 0.0 <= value <= 1.0:
@@ -228,9 +230,12 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(d, name))
     for name in ("beta", "beta_decay", "learning_rate"):
         p.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(d, name))
+    p.add_argument("--net-arch", type=int, nargs="+", default=list(d.net_arch), metavar="WIDTH",
+                   help="hidden layer widths of the student's actor and critic")
     p.add_argument("--no-progress", action="store_true", help="print nothing per iteration")
     args = p.parse_args(argv)
     values = {k: v for k, v in vars(args).items() if k != "no_progress"}
+    values["net_arch"] = tuple(values["net_arch"])
     config = DistillConfig(**values, progress=not args.no_progress)
     try:
         result = distill(config, argv=sys.argv[1:] if argv is None else argv)
