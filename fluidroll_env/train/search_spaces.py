@@ -74,7 +74,7 @@ def ppo(trial, n_envs: int) -> dict:
     ==================  ===============================  ====================================
     n_envs              16, 64, 256, 1024                parallel envs of the native vector env
     n_steps             16, 32, 64, 128, 256, 512        steps per env per rollout
-    batch_size          64, 256, 1024, 4096              at most n_steps * n_envs
+    batch_size          64, 256, 512, 1024, 4096         at most n_steps * n_envs
     n_epochs            2, 5, 10, 20
     learning_rate       1e-5 .. 3e-3, log
     lr_schedule         constant, linear                 linear: decays to 0 over the run
@@ -96,7 +96,7 @@ def ppo(trial, n_envs: int) -> dict:
     """
     n_envs = trial.suggest_categorical("n_envs", PPO_N_ENVS) if n_envs <= 0 else n_envs
     n_steps = trial.suggest_categorical("n_steps", [16, 32, 64, 128, 256, 512])
-    batch_size = trial.suggest_categorical("batch_size", [64, 256, 1024, 4096])
+    batch_size = trial.suggest_categorical("batch_size", [64, 256, 512, 1024, 4096])
     return {
         "n_envs": n_envs,
         "n_steps": n_steps,
