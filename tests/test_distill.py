@@ -39,7 +39,7 @@ def teacher(tmp_path_factory):
 def test_the_student_learns_the_teachers_labels_from_the_sensors_alone(teacher, tmp_path):
     out = str(tmp_path / "student")
     config = DistillConfig(teacher=teacher, out=out, n_envs=4, iterations=3, steps_per_iteration=400, epochs=30,
-                           batch_size=64, learning_rate=3e-3, net_arch=(48, 32), progress=False)
+                           batch_size=64, learning_rate=3e-3, frame_stack=4, net_arch=(48, 32), progress=False)
     result = distill(config)
     history = json.load(open(os.path.join(out, "distill.json")))["iterations"]
     assert [h["beta"] for h in history] == [1.0, 0.0, 0.0] and history[-1]["samples"] == 1200
@@ -99,7 +99,7 @@ def test_a_distilled_student_ships_with_its_teacher_and_distillation(tmp_path, m
                     HYPERPARAMS, argv=teacher_argv)
     teacher_model = os.path.relpath(trained["model_path"], work)
     argv = ["--teacher", teacher_model, "--out", "runs/student", "--n-envs", "2", "--iterations", "2",
-            "--steps-per-iteration", "200", "--no-progress"]
+            "--steps-per-iteration", "200", "--frame-stack", "3", "--net-arch", "32", "--no-progress"]
     assert main(argv) == 0
     moved = tmp_path / "elsewhere"
     shutil.move(str(work), str(moved))
@@ -116,9 +116,9 @@ def test_a_distilled_student_ships_with_its_teacher_and_distillation(tmp_path, m
     assert record["teacher"]["policy"] == "TeacherMlpPolicy"
     assert record["teacher"]["num_timesteps"] == trained["num_timesteps"] >= 512
     assert record["distill"]["env_steps"] == 400 and len(record["distill"]["iterations"]) == 2
-    assert record["distill"]["settings"]["frame_stack"] == 4
+    assert record["distill"]["settings"]["frame_stack"] == 3 and record["distill"]["settings"]["net_arch"] == [32]
     assert record["num_timesteps"] == record["checkpoint"]["num_timesteps"] == record["run"]["num_timesteps"] == 0
     runtime = record["runtime"]
-    assert runtime["frame_stack"] == 4 and not runtime["needs_estimator"] and not runtime["privileged_critic"]
+    assert runtime["frame_stack"] == 3 and not runtime["needs_estimator"] and not runtime["privileged_critic"]
     assert runtime["residual"] is None and runtime["policy"] == "ActorCriticPolicy"
     assert os.path.isfile(name + ".zip")

@@ -1,16 +1,17 @@
 """Teacher–student distillation by DAgger: a privileged teacher labels, a sensor-only student drives.
 
     python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/teacher/ppo.yml  # the teacher
-    python -m fluidroll_env.train.distill --teacher logs/ppo/FluidRollPrototype-v0_1 --out runs/student
-    python train.py --algo ppo --env FluidRollPrototype-v0 -i runs/student -n 200000   # optional PPO fine-tune
+    python -m fluidroll_env.train.distill --teacher logs/ppo/FluidRollPrototype-v0_1/best_model.zip --out runs/student
+    python train.py --algo ppo --env FluidRollPrototype-v0 -i runs/student -n 200000 --hyperparams frame_stack:8
     python evaluate.py --env FluidRollPrototype-v0 --controllers runs/student pd pd-raw
 
 The teacher is a model trained with ``policy: TeacherMlpPolicy`` on the privileged observation
 (`fluidroll_env.envs.privileged`): the sensors and the true state, the episode's physics and
 hardware and the delay line, under the same motor, latency, sensors and randomisation as the
-robot. The student is PPO's ``MlpPolicy`` on the last ``frame_stack`` sensor observations, exactly
-the shipped PPO agents' input (``agents/hyperparams/ppo.yml``), so it is an ordinary PPO model:
-`SB3Agent` replays it, and ``train.py -i`` fine-tunes it with PPO.
+robot. The student is PPO's ``MlpPolicy`` on the last ``frame_stack`` sensor observations (the
+shipped PPO agents' input, ``agents/hyperparams/ppo.yml``, with a longer history), so it is an
+ordinary PPO model: `SB3Agent` replays it, and ``train.py -i --hyperparams frame_stack:8``
+fine-tunes it with PPO.
 
 DAgger (Ross, Gordon & Bagnell 2011), as a short loop over the native vector env: iteration i
 collects ``steps_per_iteration`` env steps in which each robot follows the teacher with
@@ -61,24 +62,25 @@ class DistillConfig:
     """The student's seed (its robots are seeded 1,000,000 + 10,000 × seed + i)."""
     n_envs: int = 16
     """Robots collecting at once."""
-    iterations: int = 8
-    """DAgger iterations."""
+    iterations: int = 16
+    """DAgger iterations (16, with ``frame_stack`` 8 and ``net_arch`` (256, 256): the best of five settings on
+    tuning episodes 20,000–20,039, docs/prototype.md)."""
     steps_per_iteration: int = 32_000
     """Env steps collected per iteration (all robots together)."""
     beta: float = 1.0
     """Probability that the teacher drives in iteration 0."""
     beta_decay: float = 0.0
     """β_i = beta · beta_decay^i (0: the student drives from iteration 1 on, as in DAgger's usual form)."""
-    frame_stack: int = 4
-    """Sensor observations the student sees side by side (the shipped PPO agents': 4)."""
+    frame_stack: int = 8
+    """Sensor observations the student sees side by side (the shipped PPO agents see 4)."""
     epochs: int = 4
     """Passes over the data set per iteration."""
     batch_size: int = 1024
     """Mini-batch of the least-squares fit."""
     learning_rate: float = 1e-3
     """Adam's learning rate."""
-    net_arch: tuple[int, ...] = (64, 64)
-    """Hidden layers of the student's actor and critic."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layers of the student's actor and critic (the shipped PPO agents': 64, 64)."""
     progress: bool = True
     """Print one line per iteration."""
 
