@@ -157,7 +157,8 @@ def test_every_shipped_agent_exports_to_onnx_and_c_that_act_as_it_does(path, tmp
     if recorded["algo"] == "ppo_lstm":
         assert manifest["state"]["size"] == 2 * 64  # h and c of its 64-unit LSTM
     if "Prototype" in path and recorded["algo"] == "ppo" and not _runtime(path).get("residual"):
-        assert manifest["state"]["size"] == 4 * 9  # four stacked sensor observations
+        stack = 8 if "student" in os.path.basename(path) else 4  # the student sees 8 sensor observations, PPO 4
+        assert manifest["state"]["size"] == stack * 9  # the stacked sensor observations
     if _runtime(path).get("residual") == "pd-raw":
         assert manifest["state"]["size"] == 2 + 2 * (9 + 1)  # pd-raw's Hall angle, two stacked (sensors, command)
 
