@@ -1,8 +1,10 @@
 # PPO hyper-parameters per env id, in rl-baselines3-zoo's format.
 # Used by `python train.py --algo ppo` and by `python -m rl_zoo3.train --algo ppo -conf agents/hyperparams/ppo.yml`.
 
-# Not chosen by a sweep: written by hand and tried on a few seeds. Over 3 seeds it still reaches a
-# normalised score of 0.95 sooner than the fast preset below (docs/benchmark.md); the best final score.
+# Written by hand and tried on a few seeds; the sweep ppo-FluidRoll-v0-1M (docs/sweeps.md, 12 trials of 1M steps,
+# this entry enqueued as trial 0) found nothing better by the 0.01 m it asks (its best, a linearly decaying learning
+# rate, gained 3 mm). Over 3 seeds it still reaches a normalised score of 0.95 sooner than the fast preset below
+# (docs/benchmark.md); the best final score.
 FluidRoll-v0:
   n_envs: 16
   n_timesteps: !!float 1e6
