@@ -54,7 +54,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--save-freq", type=int, default=d.save_freq, help="checkpoint every this many env steps (<=0: never)"
     )
-    p.add_argument("-i", "--trained-agent", default=d.trained_agent, help="model .zip or run folder to continue")
+    p.add_argument("-i", "--trained-agent", default=d.trained_agent,
+                   help="model .zip or run folder to continue (its own frame stack unless --hyperparams sets one)")
     p.add_argument("--device", default=d.device, help="torch device")
     p.add_argument("-tb", "--tensorboard-log", default=d.tensorboard_log, help="TensorBoard log folder")
     p.add_argument(

@@ -58,11 +58,16 @@ def test_the_student_learns_the_teachers_labels_from_the_sensors_alone(teacher, 
     assert agent.n_stack == 4
     assert np.allclose(actions, LABEL, atol=0.03)  # the teacher's label, read off the sensor history
     assert result["model_path"].endswith(f"{ENV}.zip")
-    # the optional PPO fine-tune continues it like any PPO run
-    tuned = train(TrainConfig(algo="ppo", env=ENV, trained_agent=out, n_timesteps=512, n_envs=2, eval_freq=-1,
+    # the optional PPO fine-tune continues it like any PPO run, on the student's own history (not the file's 4)
+    config.out, config.frame_stack = str(tmp_path / "student-3"), 3
+    distill(config)
+    tuned = train(TrainConfig(algo="ppo", env=ENV, trained_agent=config.out, n_timesteps=512, n_envs=2, eval_freq=-1,
                               log_folder=str(tmp_path / "logs"), progress=False, verbose=0,
                               hyperparams={"n_steps": 256, "batch_size": 256, "n_epochs": 1}), HYPERPARAMS)
     assert tuned["num_timesteps"] >= 512
+    tuned_agent = make_controller(tuned["run_dir"])
+    tuned_agent.reset(env)
+    assert tuned_agent.n_stack == 3
 
 
 def test_bad_options_and_teachers_are_named(teacher, tmp_path, capsys):

@@ -2,7 +2,7 @@
 
     python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/teacher/ppo.yml  # the teacher
     python -m fluidroll_env.train.distill --teacher logs/ppo/FluidRollPrototype-v0_1/best_model.zip --out runs/student
-    python train.py --algo ppo --env FluidRollPrototype-v0 -i runs/student -n 200000 --hyperparams frame_stack:8
+    python train.py --algo ppo --env FluidRollPrototype-v0 -i runs/student -n 200000   # optional PPO fine-tune
     python evaluate.py --env FluidRollPrototype-v0 --controllers runs/student pd pd-raw
 
 The teacher is a model trained with ``policy: TeacherMlpPolicy`` on the privileged observation
@@ -10,8 +10,8 @@ The teacher is a model trained with ``policy: TeacherMlpPolicy`` on the privileg
 hardware and the delay line, under the same motor, latency, sensors and randomisation as the
 robot. The student is PPO's ``MlpPolicy`` on the last ``frame_stack`` sensor observations (the
 shipped PPO agents' input, ``agents/hyperparams/ppo.yml``, with a longer history), so it is an
-ordinary PPO model: `SB3Agent` replays it, and ``train.py -i --hyperparams frame_stack:8``
-fine-tunes it with PPO.
+ordinary PPO model: `SB3Agent` replays it, and ``train.py -i`` fine-tunes it with PPO (on the
+student's own history: a continued run stacks as many observations as its model was trained on).
 
 DAgger (Ross, Gordon & Bagnell 2011), as a short loop over the native vector env: iteration i
 collects ``steps_per_iteration`` env steps in which each robot follows the teacher with

@@ -57,8 +57,8 @@ from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams,
 from .wrappers import resolve_policy
 
 __all__ = [
-    "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "continue_command",
-    "check_model_file", "algorithm_classes", "stop_signals", "normalized", "stacked",
+    "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "saved_frame_stack",
+    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized", "stacked",
 ]
 
 
@@ -106,7 +106,8 @@ class TrainConfig:
     save_freq: int = -1
     """Save a checkpoint every this many env steps (<= 0: never)."""
     trained_agent: str = ""
-    """A model .zip (or run folder) to continue training from."""
+    """A model .zip (or run folder) to continue training from; the run stacks as many observations as the model
+    was trained on (``frame_stack``) unless ``hyperparams`` sets one."""
     device: str = "cpu"
     """Torch device."""
     tensorboard_log: str = ""
@@ -177,6 +178,23 @@ def resolve_trained_agent(path: str, env_id: str) -> str:
     if not path.endswith(".zip"):
         raise ValueError(f"trained agent {path} must be a .zip saved by Stable-Baselines3")
     return path
+
+
+def saved_frame_stack(model_path: str, observation_space) -> int | None:
+    """How many env observations the model at ``model_path`` sees side by side (``frame_stack``), read from
+    the observation space saved in it against one env's ``observation_space``; None where that says nothing
+    (a ``Dict`` observation, or sizes that are no whole multiple)."""
+    from gymnasium import spaces
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        return None
+    data, _, _ = load_from_zip_file(model_path, load_data=True, device="cpu")
+    saved = (data or {}).get("observation_space")
+    if not isinstance(saved, spaces.Box) or len(saved.shape) != 1:
+        return None
+    stack, rest = divmod(saved.shape[0], observation_space.shape[0])
+    return stack if stack >= 1 and rest == 0 else None
 
 
 def _companion(model_path: str, kind: str, default: str) -> str:
@@ -415,6 +433,10 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
                                    f"{conf_file} [{config.env}]")
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
     venv, eval_env = _make_envs(config, n_envs, env_kwargs, needs)
+    if continuing and "frame_stack" not in config.hyperparams:  # the model's own history, not the file's
+        stack = saved_frame_stack(path, venv.observation_space)
+        if stack is not None and stack != prepared["frame_stack"]:
+            prepared["frame_stack"] = saved_hyperparams["frame_stack"] = stack
 
     # Everything that can be checked has been: claim the run folder. Should the model still
     # fail to build or load, or a signal arrive, the folder goes again (nothing was trained).
