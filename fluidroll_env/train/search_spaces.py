@@ -157,7 +157,7 @@ def _off_policy(trial, target: bool = True, sde: bool = True, qf: bool = False) 
     out = {
         "learning_rate": _learning_rate(trial, 1e-5, 3e-3),
         "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
-        "learning_starts": trial.suggest_categorical("learning_starts", [0, 1000, 5000, 10000]),
+        "learning_starts": trial.suggest_categorical("learning_starts", [0, 1000, 2000, 5000, 10000]),
         "gamma": trial.suggest_categorical("gamma", GAMMAS),
         "train_freq": train_freq,
         "gradient_steps": train_freq * trial.suggest_categorical("gradient_steps_per_step", [1, 2]),
@@ -182,7 +182,7 @@ _OFF_POLICY_TABLE = """
     learning_rate             1e-5 .. 3e-3, log
     lr_schedule               constant, linear                 linear: decays to 0 over the run
     batch_size                64, 128, 256, 512
-    learning_starts           0, 1000, 5000, 10000             env steps before the first update
+    learning_starts           0, 1000, 2000, 5000, 10000       env steps before the first update
     gamma                     0.95, 0.98, 0.99, 0.995, 0.999
     train_freq                1, 4, 8, 16                      steps of the vector env between updates
     gradient_steps_per_step   1, 2                             gradient_steps = train_freq × this
