@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from operator import itemgetter
 
 import numpy as np
 
@@ -36,6 +37,8 @@ STATE_OPTION_KEYS = ("theta", "theta_dot", "gamma", "gamma_dot", "horizontal_pos
 """The start values ``reset(options={"state": {...}})`` may set (rad, rad/s, and X in m)."""
 MAX_START_RATE = 50.0
 """Largest |θ̇(0)| and |γ̇(0)| (rad/s) that ``reset(options={"state": ...})`` accepts."""
+
+_FIRST = itemgetter(0)
 
 START_NOISE_COLUMNS = [GAMMA, THETA_DOT, GAMMA_DOT]
 """The state columns a noisy start draws, in the order drawn: γ (θ = 0, so φ = γ), θ̇, γ̇."""
@@ -206,6 +209,20 @@ class FluidRollCore:
         values = list(terms.values())
         rewards = sum(values[1:], values[0])
         return rewards, terminated, terms, failed
+
+    def step_one(self, actions: np.ndarray, diagnostics: np.ndarray | None = None):
+        """`step` for a core of one robot, in Python values (the single env's step).
+
+        Returns ``(reward, terminated, reward_terms, passes)``: the reward (float), whether the
+        task ended the episode (bool), the named reward terms as floats, and the robot's
+        ``sim.passes`` (int; negative where the step was refused, see `FluidRollSimulator.advance_step`).
+        The same numbers as `step`'s, the reward summed over the terms in the same order; only
+        the arithmetic on (1,) arrays is left out.
+        """
+        self.sim.advance_step(actions, diagnostics)
+        terms, terminated = self.task.step(self.robots, actions)
+        values = list(map(float, map(_FIRST, terms.values())))  # no Python-level loop: kept lean on purpose
+        return sum(values[1:], values[0]), bool(terminated[0]), dict(zip(terms, values)), int(self.sim.passes[0])
 
     # -- views ---------------------------------------------------------------------------
     def observations(self) -> np.ndarray:

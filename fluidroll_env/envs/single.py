@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from operator import itemgetter
 
 import gymnasium as gym
 import numpy as np
@@ -16,9 +15,6 @@ from .core import FluidRollCore, parse_reset_options, validate_actions
 from .tasks import Task
 
 __all__ = ["FluidRollEnv"]
-
-
-_FIRST = itemgetter(0)
 
 
 class FluidRollEnv(gym.Env):
@@ -258,18 +254,16 @@ class FluidRollEnv(gym.Env):
             self._action[0] = -1.0 if value < -1.0 else (1.0 if value > 1.0 else value)
         else:
             self._action[:] = validate_actions(action)
-        rewards, terminated, terms, failed = self.core.step(self._action, self._block)
-        # Python floats of each (1,) term without a Python-level loop: this step is kept lean on purpose.
-        self._last_terms = dict(zip(terms, map(float, map(_FIRST, terms.values()))))
-        refused = bool(failed[0])
-        lost_contact = refused and int(self.core.sim.passes[0]) == LOST_CONTACT
+        reward, terminated, self._last_terms, passes = self.core.step_one(self._action, self._block)
+        refused = passes < 0
+        lost_contact = passes == LOST_CONTACT
         info = self.core.info(0, self._block)
         info["reward_terms"] = self._last_terms
         info["numerical_error"] = refused and not lost_contact
         info["lost_contact"] = lost_contact
         if self.render_mode == "human":
             self.render()
-        return self.core.observations()[0], float(rewards[0]), bool(terminated[0]), refused, info
+        return self.core.observations()[0], reward, terminated, refused, info
 
     def render(self):
         if self.render_mode is None:

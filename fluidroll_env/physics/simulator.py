@@ -291,16 +291,23 @@ class FluidRollSimulator:
                                     self.settings.dt)
 
     def step(self, actions: np.ndarray, diagnostics: np.ndarray | None = None) -> np.ndarray:
+        """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``
+        (`advance_step`), and return the (N,) bool mask of the robots whose step was refused."""
+        self.advance_step(actions, diagnostics)
+        return self.passes < self._no_passes
+
+    def advance_step(self, actions: np.ndarray, diagnostics: np.ndarray | None = None) -> None:
         """Advance every robot by one control step of ``settings.dt`` at torques ``actions`` · ``max_torque``.
 
         ``actions``: (N,) float64 in [-1, 1] (validated and clipped by the caller).
         ``diagnostics``: an (N, len(`DIAGNOSTICS`)) float64 C-contiguous array that receives every
         robot's diagnostics after its step, in the same compiled call (what `infos` reports; the
-        motor's energies are in ``hardware.energy``); None: none are computed. Returns the (N,)
-        bool mask of robots whose step was refused: their integration failed (non-finite or
-        exploding state, see `integrate.advance_one`) or, on a terrain with the contact check, the
-        carrier would have left the ground (`lost_contact`). Their step is undone: their state
-        and clock stay as they were.
+        motor's energies are in ``hardware.energy``); None: none are computed. ``passes`` then
+        holds each robot's passes over the top in the step, or a negative code where the step was
+        refused: its integration failed (``FAILED``: non-finite or exploding state, see
+        `integrate.advance_one`) or, on a terrain with the contact check, the carrier would have
+        left the ground (``LOST_CONTACT``). A refused step is undone: the robot's state and clock
+        stay as they were.
         """
         if self.settings is not self._scalars_of:  # settings are replaced, never changed: compare identities
             s, i = self.settings, self.settings.integrator
@@ -329,7 +336,6 @@ class FluidRollSimulator:
             run_rows(kernel, rows + (diagnostics,), scalars)
         else:  # the unused block is one row: it must not be split with the batch
             run_rows(kernel, rows, scalars, tail=(NO_DIAGNOSTICS,))
-        return self.passes < self._no_passes
 
     # -- state ---------------------------------------------------------------------------------
     def snapshot(self, rows=None) -> Snapshot:
