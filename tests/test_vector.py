@@ -492,3 +492,18 @@ def test_reset_rows_equals_one_reset_row_per_robot(env_id):
     assert np.array_equal(a.normal_force, b.normal_force, equal_nan=True)
     assert batched.observations().tobytes() == single.observations().tobytes()
     assert (a.states[[0, 2, 3, 5], 0] == 0.0).all() and (a.states[[1, 4], 0] != 0.0).all()  # only those restarted
+
+
+def test_info_masks_are_read_only_and_left_alone_by_the_callers_mask():
+    envs = gym.make_vec("FluidRoll-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    _, _, _, _, infos = envs.step(np.zeros((4, 1), dtype=np.float32))
+    masks = [key for key in infos if key.startswith("_")]
+    assert len(masks) > 10 and all(infos[key].all() for key in masks)
+    with pytest.raises(ValueError, match="read-only"):
+        infos["_theta"][0] = False  # would change every key's mask
+    reset_mask = np.array([True, False, True, False])
+    _, infos = envs.reset(options={"reset_mask": reset_mask})
+    assert infos["_theta"].tolist() == [True, False, True, False]
+    reset_mask[:] = False  # the info keeps the mask as it was at the reset
+    assert infos["_gamma"].tolist() == [True, False, True, False]

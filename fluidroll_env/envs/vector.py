@@ -203,8 +203,13 @@ class FluidRollVectorEnv(VectorEnv):
         return observations, np.asarray(rewards, dtype=np.float64), terminated, truncated, infos
 
     def _vector_info(self, arrays: dict, terms: dict, failed: np.ndarray, mask: np.ndarray | None = None) -> dict:
-        """Gymnasium's vector info form: each key an (N,) array beside a ``_key`` mask."""
-        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
+        """Gymnasium's vector info form: each key an (N,) array beside a ``_key`` mask.
+
+        Every ``_key`` is the same read-only array (one per call): a write to one mask raises
+        instead of changing every key's.
+        """
+        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask.copy()
+        mask.flags.writeable = False
         reward_terms = {k: np.asarray(v, dtype=np.float64) for k, v in terms.items()}
         failed = np.asarray(failed, dtype=bool)
         lost_contact = failed & self.core.sim.lost_contact
@@ -238,9 +243,9 @@ class FluidRollVectorEnv(VectorEnv):
 
 
 def _with_masks(arrays: dict, mask: np.ndarray) -> dict:
-    """Add a ``_key`` mask beside every entry, recursing into nested dicts."""
+    """Add ``mask`` as the ``_key`` mask beside every entry, recursing into nested dicts."""
     out = {}
     for key, value in arrays.items():
         out[key] = _with_masks(value, mask) if isinstance(value, dict) else value
-        out["_" + key] = mask.copy()
+        out["_" + key] = mask
     return out
