@@ -1,8 +1,8 @@
 # SAC hyper-parameters per env id, in rl-baselines3-zoo's format.
 # Used by `python train.py --algo sac` and by `python -m rl_zoo3.train --algo sac -conf agents/hyperparams/sac.yml`.
 
-# Not chosen by a sweep: written by hand. Its sweep, sac-FluidRoll-v0-30k, has not completed a trial yet
-# (docs/sweeps.md).
+# Written by hand; the sweep sac-FluidRoll-v0-100k (docs/sweeps.md, 10 trials of 100,000 steps capped at
+# 300 CPU s, this entry enqueued as trial 0) found nothing better: this entry was its best trial (7.689 m).
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 1e5
