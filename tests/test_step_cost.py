@@ -14,11 +14,14 @@ import numpy as np
 import pytest
 
 import fluidroll_env  # noqa: F401
+from fluidroll_env import EnvSettings
 from fluidroll_env.envs.sb3 import FluidRollVecEnv
 from fluidroll_env.envs.tasks import PitTask
 from fluidroll_env.physics import simulator
+from fluidroll_env.physics.diagnostics import DIAGNOSTICS
+from fluidroll_env.physics.simulator import FluidRollSimulator
 
-SINGLE_STEP_CALLS = 18
+SINGLE_STEP_CALLS = 15
 """Python-level calls of one ``gym.make("FluidRoll-v0")`` step, its four Gymnasium wrappers included
 (the first release made 17)."""
 
@@ -109,3 +112,43 @@ def test_single_env_step_makes_few_python_calls():
         env.step(action)
     calls = _python_calls(env.step, action)
     assert calls <= SINGLE_STEP_CALLS, f"{calls} Python calls per single-env step (bar {SINGLE_STEP_CALLS})"
+
+
+def _stepped_twice(sim: FluidRollSimulator, actions: np.ndarray, block: np.ndarray) -> FluidRollSimulator:
+    """``sim`` after two steps with the same buffers: from the second on, it calls its kernel directly."""
+    for _ in range(2):
+        sim.advance_step(actions, block)
+    return sim
+
+
+@pytest.mark.parametrize("change", ["terrain", "settings", "actions"])
+def test_a_one_robot_simulator_bound_to_its_buffers_follows_every_change(change):
+    """What the direct call skips (the dispatch) never hides a change: a new terrain, new settings or new
+    action values step exactly as a fresh simulator from the same state does."""
+    actions, block = np.array([0.4]), np.empty((1, len(DIAGNOSTICS)))
+    sim = _stepped_twice(FluidRollSimulator(1), actions, block)
+    assert sim._bound_step is not None
+    fresh = FluidRollSimulator(1)
+    fresh.restore(sim.snapshot())
+    if change == "terrain":
+        for s in (sim, fresh):
+            s.set_row_terrain(0, PitTask().terrain)
+    elif change == "settings":
+        for s in (sim, fresh):
+            s.settings = EnvSettings(max_torque=2e-4)
+    actions[0] = -0.7 if change == "actions" else actions[0]
+    sim.advance_step(actions, block)
+    fresh.advance_step(actions.copy(), np.empty((1, len(DIAGNOSTICS))))
+    np.testing.assert_array_equal(sim.states, fresh.states)
+    np.testing.assert_array_equal(sim.motor_torque, fresh.motor_torque)
+
+
+def test_the_arrays_a_bound_kernel_reads_cannot_be_rebound():
+    sim = FluidRollSimulator(1, settings=EnvSettings(motor="dc", observation="sensors"))
+    for owner, name in [(sim, n) for n in ("states", "time", "motor_torque", "circulations", "prev_theta", "passes",
+                                           "normal_force", "param_matrix", "radius")] + [
+            (sim.hardware, n) for n in ("matrix", "state", "rng")]:
+        with pytest.raises(AttributeError):
+            setattr(owner, name, np.zeros_like(getattr(owner, name)))
+    sim.states[0, 1] = 2.0  # writing into them is how they change
+    assert sim.states[0, 1] == 2.0

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from .diagnostics import write_diagnostics
+from .direct_call import fixed_array
 from .dynamics import KERNEL_OPTIONS, STATE_SIZE, THETA, THETA_DOT
 from .hardware import (
     COMMAND_SLOTS,
@@ -187,12 +188,16 @@ class HardwareState:
     (N, slots, 6); ``rng`` (N,) uint64; ``row_settings`` the `EnvSettings` of each robot.
     """
 
+    matrix = fixed_array("matrix", "(N, `N_HARDWARE_PARAMETERS`) float64 hardware vector of each robot.")
+    state = fixed_array("state", "(N, `STATE_COLUMNS`) float64 hardware state of each robot.")
+    rng = fixed_array("rng", "(N,) uint64 state of each robot's noise generator.")
+
     def __init__(self, num_robots: int, settings: EnvSettings, params: FluidRollParams):
         n = num_robots
         self.row_settings = [settings] * n
-        self.matrix = np.tile(hardware_vector(settings, params), (n, 1))
-        self.state = np.zeros((n, STATE_COLUMNS))
-        self.rng = np.zeros(n, dtype=np.uint64)
+        self._matrix = np.tile(hardware_vector(settings, params), (n, 1))
+        self._state = np.zeros((n, STATE_COLUMNS))
+        self._rng = np.zeros(n, dtype=np.uint64)
         self.commands = self.state[:, S_COMMANDS:S_COMMANDS + COMMAND_SLOTS]
         self.lag = self.state[:, S_LAG]
         self.prev_theta_dot = self.state[:, S_PREV_THETA_DOT]

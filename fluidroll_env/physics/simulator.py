@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from .diagnostics import D_UPPER, DIAGNOSTICS, NO_DIAGNOSTICS, fill_diagnostics, write_diagnostics
+from .direct_call import compiled_entry, fixed_array
 from .dynamics import (
     GAMMA,
     GAMMA_DOT,
@@ -207,27 +208,35 @@ class FluidRollSimulator:
         self._scalars_of = None  # the settings `_step_scalars` were computed from
         self._checked_block = None  # the last diagnostics block `step` checked (shape and layout)
         self.row_params = [self.params] * n
-        self.param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
+        self._param_matrix = np.array(params_matrix(self.params, n))  # writable: randomisation edits rows
+        self._radius = self._param_matrix[:, P_BODY_RADIUS]
         terrain = self.settings.terrain
         terrain.check_radius(self.params.body_radius)
         self.terrains = RobotTerrains(n, terrain)
-        self.states = rest_state(n)
-        self.time = np.zeros(n)
-        self.motor_torque = np.zeros(n)
-        self.circulations = np.zeros(n, dtype=np.int64)
-        self.prev_theta = np.zeros(n)
+        self._states = rest_state(n)
+        self._time = np.zeros(n)
+        self._motor_torque = np.zeros(n)
+        self._circulations = np.zeros(n, dtype=np.int64)
+        self._prev_theta = np.zeros(n)
         self.task_state = np.zeros((n, int(task_state_size)))
-        self.passes = np.zeros(n, dtype=np.int64)
+        self._passes = np.zeros(n, dtype=np.int64)
         self._no_passes = np.zeros(n, dtype=np.int64)  # `step`'s comparand: an array compares faster than 0
-        self.normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
+        self._normal_force = np.full(n, np.nan)  # N at the end of the last step where the step computed it
+        self._last_step_buffers = None  # (actions, diagnostics) of the last `advance_step`
+        self._bound_step = None  # a one-robot simulator's step kernel bound to its arrays (`advance_step`)
         self._row_block = np.empty((n, len(DIAGNOSTICS)))  # `info`'s scratch rows
         uses_hardware = self.settings.uses_hardware if hardware is None else bool(hardware)
         self.hardware = HardwareState(n, self.settings, self.params) if uses_hardware else None
 
-    @property
-    def radius(self) -> np.ndarray:
-        """(N,) rolling radius R of each robot (m)."""
-        return self.param_matrix[:, P_BODY_RADIUS]
+    states = fixed_array("states", "(N, 8) float64 physical state of each robot, columns as in `dynamics`.")
+    time = fixed_array("time", "(N,) s since each robot's episode started.")
+    motor_torque = fixed_array("motor_torque", "(N,) N·m, each robot's motor torque in the last step.")
+    circulations = fixed_array("circulations", "(N,) int64 passes of each core over the top since its episode began.")
+    prev_theta = fixed_array("prev_theta", "(N,) θ before the last step (rad).")
+    passes = fixed_array("passes", "(N,) int64 passes over the top in the last step; negative where it was refused.")
+    normal_force = fixed_array("normal_force", "(N,) N at the end of the last step where the step computed it.")
+    param_matrix = fixed_array("param_matrix", "(N, K) float64 kernel parameters of each robot.")
+    radius = fixed_array("radius", "(N,) rolling radius R of each robot (m): a view of `param_matrix`.")
 
     @property
     def terrain_rows(self) -> np.ndarray:
@@ -318,6 +327,11 @@ class FluidRollSimulator:
                 head, tail = (s.max_torque, s.dt, flags), (i.code, i.h_max, i.rtol, i.atol)
             self._step_scalars = {report: head + (report,) + tail for report in (False, True)}
             self._scalars_of = s
+        bound = self._bound_step
+        if (bound is not None and bound[0] is actions and bound[1] is diagnostics and bound[2] is self.settings
+                and bound[3] is self.terrains.matrix):
+            bound[4](*bound[5])  # the same arrays as the call that bound it: skip the dispatch
+            return
         report = diagnostics is not None
         if report and diagnostics is not self._checked_block:  # an array's shape and layout stay: check it once
             if diagnostics.shape != (self.num_robots, len(DIAGNOSTICS)) or not diagnostics.flags.c_contiguous:
@@ -336,6 +350,21 @@ class FluidRollSimulator:
             run_rows(kernel, rows + (diagnostics,), scalars)
         else:  # the unused block is one row: it must not be split with the batch
             run_rows(kernel, rows, scalars, tail=(NO_DIAGNOSTICS,))
+        # A single env steps its one robot with the same two buffers every time: from the second such step on,
+        # call the compiled kernel directly. Every other array it reads is this simulator's own, never rebound
+        # (`fixed_array`); the terrain's matrix and the settings are checked by identity at each step.
+        last = self._last_step_buffers
+        if self.num_robots == 1 and last is not None and last[0] is actions and last[1] is diagnostics:
+            args = rows + ((diagnostics if report else NO_DIAGNOSTICS),) + scalars
+            entry = compiled_entry(kernel, args)
+            self._bound_step = None if entry is None else (actions, diagnostics, self.settings,
+                                                           self.terrains.matrix, entry, args)
+        self._last_step_buffers = (actions, diagnostics)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_bound_step"] = state["_last_step_buffers"] = None  # a compiled entry point does not pickle
+        return state
 
     # -- state ---------------------------------------------------------------------------------
     def snapshot(self, rows=None) -> Snapshot:
