@@ -142,6 +142,7 @@ def test_two_workers_share_a_sqlite_grid_and_the_report_holds(tmp_path):
             best_step = int(evaluations["timesteps"][int(np.argmax(evaluations["results"].mean(axis=1)))])
             assert run["best"]["num_timesteps"] == best_step
             assert run["final"]["num_timesteps"] == int(evaluations["timesteps"][-1])
+            assert run["curve"]["training_seconds"] == evaluations["training_seconds"].tolist()
             scores.append(run["final"]["score"])
         stats = entry["final"]["score"]
         assert stats["iqm"] == pytest.approx(iqm(np.array(scores)), abs=1e-12)

@@ -50,6 +50,9 @@ def test_tqc_and_crossq_train_continue_and_act(tmp_path, algo, cls, net):
     cpu, wall = evaluations["cpu_seconds"], evaluations["seconds"]
     assert len(cpu) == len(wall) == 2 and np.all(np.diff(cpu) > 0) and np.all(cpu > 0)
     assert np.all(cpu <= wall * (os.cpu_count() or 1) + 0.5)  # one process's CPU time cannot outrun its cores
+    training = evaluations["training_seconds"]  # the evaluations' own time left out: less than the wall clock
+    assert np.all(np.diff(training) > 0) and np.all(training > 0) and np.all(training < wall)
+    assert np.all(np.diff(wall - training) > 0)  # each evaluation adds its own time to what is left out
     config = yaml.safe_load((run / ENV_ID / "config.yml").read_text())
     assert config["policy_kwargs"] == net and config["learning_starts"] == 100
     proc = train(["--algo", algo, "-i", str(run), "-n", "100", "--eval-freq", "-1", "--benchmark-episodes", "0",
@@ -138,14 +141,18 @@ def test_benchmark_takes_algorithms_with_presets(tmp_path):
         validate(BenchmarkConfig(algos=("dqn@fast",), seeds=1, out=str(tmp_path)))
 
 
-def test_time_to_threshold_reports_wall_and_cpu_seconds():
-    """The first evaluation at or above the threshold, with its wall-clock and CPU seconds; None if never."""
+def test_time_to_threshold_reports_wall_cpu_and_training_seconds():
+    """The first evaluation at or above the threshold, with its wall-clock, CPU and training-only seconds; None if
+    never."""
     from fluidroll_env.studies.benchmark.statistics import time_to_threshold
 
     scores, wall, steps, cpu = [0.5, 0.94, 0.96, 0.99], [10.0, 20.0, 30.0, 40.0], [1, 2, 3, 4], [8.0, 15.0, 22.0, 29.0]
-    assert time_to_threshold(scores, wall, steps, 0.95, cpu) == {"seconds": 30.0, "timesteps": 3, "cpu_seconds": 22.0}
-    assert time_to_threshold(scores, wall, steps, 0.95) == {"seconds": 30.0, "timesteps": 3, "cpu_seconds": None}
-    assert time_to_threshold(scores, wall, steps, 0.995, cpu) is None
+    training = [9.0, 17.0, 25.0, 33.0]
+    assert time_to_threshold(scores, wall, steps, 0.95, cpu, training) == {
+        "seconds": 30.0, "timesteps": 3, "cpu_seconds": 22.0, "training_seconds": 25.0}
+    assert time_to_threshold(scores, wall, steps, 0.95) == {
+        "seconds": 30.0, "timesteps": 3, "cpu_seconds": None, "training_seconds": None}
+    assert time_to_threshold(scores, wall, steps, 0.995, cpu, training) is None
 
 
 def test_sweep_with_a_budget_of_cpu_seconds(tmp_path):

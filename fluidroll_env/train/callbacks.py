@@ -77,7 +77,8 @@ class PeriodicEvaluation(BaseCallback):
     Writes ``evaluations.npz`` atomically (SB3's keys timesteps, results, ep_lengths, plus
     ``seconds``: wall-clock seconds since training started, evaluations included, and
     ``cpu_seconds``: the CPU seconds of this process over the same span, which other jobs on a
-    shared machine do not inflate) and
+    shared machine do not inflate, and ``training_seconds``: the wall-clock seconds of training
+    alone, the evaluations' own time left out) and
     ``best_model.zip``; with observation normalisation, the statistics of the best model's step
     go beside it as `BEST_NORMALIZATION`. With ``final_timesteps``, the evaluation due at or
     after that step is made once training has ended, on the final model (after the last
@@ -102,16 +103,19 @@ class PeriodicEvaluation(BaseCallback):
         self.lengths: list[list[int]] = []
         self.seconds: list[float] = []
         self.cpu_seconds: list[float] = []
+        self.training_seconds: list[float] = []
         self.best_mean = -np.inf
         self.last_mean = None
         self._next = None
         self._t0 = time.perf_counter()
         self._cpu0 = time.process_time()
+        self._evaluating = 0.0  # wall-clock seconds spent in evaluations since training started
 
     def _on_training_start(self) -> None:
         self._next = self.num_timesteps + self.eval_every
         self._t0 = time.perf_counter()
         self._cpu0 = time.process_time()
+        self._evaluating = 0.0  # wall-clock seconds spent in evaluations since training started
 
     def _on_step(self) -> bool:
         if self.num_timesteps < self._next:
@@ -131,6 +135,7 @@ class PeriodicEvaluation(BaseCallback):
         from stable_baselines3.common.evaluation import evaluate_policy
         from stable_baselines3.common.vec_env import sync_envs_normalization, unwrap_vec_normalize
 
+        start = time.perf_counter()
         if unwrap_vec_normalize(self.training_env) is not None:
             sync_envs_normalization(self.training_env, self.eval_env)
         self.eval_env.seed(self.seed)
@@ -143,15 +148,19 @@ class PeriodicEvaluation(BaseCallback):
         self.timesteps.append(self.num_timesteps)
         self.results.append(list(returns))
         self.lengths.append(list(lengths))
-        self.seconds.append(time.perf_counter() - self._t0)
+        now = time.perf_counter()
+        self._evaluating += now - start
+        self.seconds.append(now - self._t0)
         self.cpu_seconds.append(time.process_time() - self._cpu0)
+        self.training_seconds.append(now - self._t0 - self._evaluating)
         self.logger.record("eval/mean_reward", mean)
         self.logger.record("eval/std_reward", float(np.std(returns)))
         if self.run_dir is not None:
             with atomic_write(os.path.join(self.run_dir, "evaluations.npz"), "wb") as f:
                 np.savez(f, timesteps=np.array(self.timesteps), results=np.array(self.results),
                          ep_lengths=np.array(self.lengths), seconds=np.array(self.seconds),
-                         cpu_seconds=np.array(self.cpu_seconds))
+                         cpu_seconds=np.array(self.cpu_seconds),
+                         training_seconds=np.array(self.training_seconds))
             if mean > self.best_mean:
                 # The statistics first: a best model present means its statistics are too.
                 env = unwrap_vec_normalize(self.model.get_env())  # under the frame stack, if any

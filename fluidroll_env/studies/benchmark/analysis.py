@@ -144,7 +144,8 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
                    "train_seconds": r["train_seconds"], "num_timesteps": r["num_timesteps"],
                    "curve": {**r["curve"], "score": curve_scores},
                    "time_to": {str(t): time_to_threshold(curve_scores, r["curve"]["seconds"], r["curve"]["timesteps"],
-                                                         t, r["curve"].get("cpu_seconds")) for t in THRESHOLDS}}
+                                                         t, r["curve"].get("cpu_seconds"),
+                                                         r["curve"].get("training_seconds")) for t in THRESHOLDS}}
             for kind in ("final", "best"):
                 m = r[kind]
                 run[kind] = {"model": m["model"], "num_timesteps": m["num_timesteps"],
@@ -177,8 +178,9 @@ def analyse(config: BenchmarkConfig, algorithms: dict, done: dict, baselines: di
                 "reached": len(reached), "of": len(runs),
                 "median_seconds": float(np.median([x["seconds"] for x in reached])) if reached else None,
                 "median_timesteps": float(np.median([x["timesteps"] for x in reached])) if reached else None,
-                "median_cpu_seconds": float(np.median([x["cpu_seconds"] for x in reached]))
-                if reached and all(x.get("cpu_seconds") is not None for x in reached) else None}
+                **{f"median_{key}": float(np.median([x[key] for x in reached]))
+                   if reached and all(x.get(key) is not None for x in reached) else None
+                   for key in ("cpu_seconds", "training_seconds")}}
     for algo, entry in per_algo.items():  # the algorithms against each other, final models
         for other, theirs in per_algo.items():
             if other != algo:

@@ -94,7 +94,9 @@ def train_cell(config: BenchmarkConfig, cell: Cell, settings: dict, log=print) -
                            "mean_return": float(means.max()), "seeds": config.selection_seeds()},
         "curve": {"timesteps": evaluations["timesteps"].tolist(), "mean_return": means.tolist(),
                   "seconds": evaluations["seconds"].tolist(),
-                  "cpu_seconds": evaluations["cpu_seconds"].tolist() if "cpu_seconds" in evaluations else None},
+                  "cpu_seconds": evaluations["cpu_seconds"].tolist() if "cpu_seconds" in evaluations else None,
+                  "training_seconds": (evaluations["training_seconds"].tolist()
+                                       if "training_seconds" in evaluations else None)},
     }
     write_json(os.path.join(folder, "benchmark.json"), out)
     return out

@@ -131,22 +131,24 @@ def markdown_report(results: dict) -> str:
     lines += ["## Time to reach a normalised score during training", "",
               "On the model-selection episodes, at the evaluations during training; wall-clock seconds since the "
               "run started, on the machine that trained it, with the other workers sharing its cores, and (CPU s) "
-              "the CPU seconds of the training process over the same span, which other jobs do not inflate.", ""]
+              "the CPU seconds of the training process over the same span, which other jobs do not inflate, and "
+              "(training s) the wall-clock seconds of training alone, the evaluations' own time left out.", ""]
     head = ["algorithm"]
     for t in THRESHOLDS:
-        head += [f"{t}: seeds reaching", f"{t}: median s (CPU s)", f"{t}: median env steps"]
+        head += [f"{t}: seeds reaching", f"{t}: median s (CPU s, training s)", f"{t}: median env steps"]
     rows = []
     for algo, e in algos.items():
         row = [algo]
         for t in THRESHOLDS:
             x = e["time_to_threshold"][str(t)]
-            row += [f"{x['reached']} of {x['of']}", _seconds(x["median_seconds"], x.get("median_cpu_seconds")),
+            row += [f"{x['reached']} of {x['of']}", _seconds(x["median_seconds"], x.get("median_cpu_seconds"),
+                                                                 x.get("median_training_seconds")),
                     "–" if x["median_timesteps"] is None else f"{x['median_timesteps']:,.0f}"]
         rows.append(row)
     lines += _table(head, rows)
     lines += ["## Every training seed", ""]
     head = ["algorithm", "seed", "final score", "best score", "best at step", "final return", "training s",
-            *(f"{t} at s (CPU s)" for t in THRESHOLDS)]
+            *(f"{t} at s (CPU s, training s)" for t in THRESHOLDS)]
     rows = []
     for algo, e in algos.items():
         for run in e["runs"]:
@@ -154,7 +156,8 @@ def markdown_report(results: dict) -> str:
                          f"{run['best']['num_timesteps']:,}", _f(run["final"]["metrics"]["return"], 4),
                          f"{run['train_seconds']:.0f}",
                          *("–" if run["time_to"][str(t)] is None else _seconds(
-                             run["time_to"][str(t)]["seconds"], run["time_to"][str(t)].get("cpu_seconds"))
+                             run["time_to"][str(t)]["seconds"], run["time_to"][str(t)].get("cpu_seconds"),
+                             run["time_to"][str(t)].get("training_seconds"))
                            for t in THRESHOLDS)])
     lines += _table(head, rows)
     lines += ["Figures: `iqm.png` (IQM with intervals), `profiles.png` (performance profiles), "
@@ -163,11 +166,13 @@ def markdown_report(results: dict) -> str:
     return "\n".join(lines)
 
 
-def _seconds(wall: float | None, cpu: float | None) -> str:
-    """Wall-clock seconds, with the CPU seconds in brackets where recorded: ``"31 (24)"``; "–" for None."""
+def _seconds(wall: float | None, cpu: float | None, training: float | None = None) -> str:
+    """Wall-clock seconds, with the CPU and training-only seconds in brackets where recorded: ``"31.0 (24.0, 18.0)"``,
+    ``"31.0 (24.0)"``; "–" for None."""
     if wall is None:
         return "–"
-    return f"{wall:.1f}" + ("" if cpu is None else f" ({cpu:.1f})")
+    extra = [f"{v:.1f}" for v in (cpu, training) if v is not None]
+    return f"{wall:.1f}" + (f" ({', '.join(extra)})" if extra else "")
 
 
 def _csv(header: list[str], rows: list[list]) -> str:
@@ -198,7 +203,8 @@ def _csv_files(results: dict) -> dict[str, str]:
                         *([None] * 6)])
     runs_head = ["algorithm", "seed", "model", "num_timesteps", "score", *(f"{m}_mean" for m in metrics),
                  "train_seconds", *(f"seconds_to_{t}" for t in THRESHOLDS),
-                 *(f"cpu_seconds_to_{t}" for t in THRESHOLDS), "run_dir"]
+                 *(f"cpu_seconds_to_{t}" for t in THRESHOLDS), *(f"training_seconds_to_{t}" for t in THRESHOLDS),
+                 "run_dir"]
     runs, episodes = [], []
     seeds = results["protocol"]["test_seeds"]
     for algo, e in results["algorithms"].items():
@@ -208,7 +214,9 @@ def _csv_files(results: dict) -> dict[str, str]:
                 runs.append([algo, run["seed"], kind, m["num_timesteps"], m["score"],
                              *(m["metrics"][k] for k in metrics), run["train_seconds"],
                              *((run["time_to"][str(t)] or {}).get("seconds") for t in THRESHOLDS),
-                             *((run["time_to"][str(t)] or {}).get("cpu_seconds") for t in THRESHOLDS), run["run_dir"]])
+                             *((run["time_to"][str(t)] or {}).get("cpu_seconds") for t in THRESHOLDS),
+                             *((run["time_to"][str(t)] or {}).get("training_seconds") for t in THRESHOLDS),
+                             run["run_dir"]])
                 episodes += [[algo, run["seed"], kind, j, s, *(m["episodes"][k][j] for k in metrics)]
                              for j, s in enumerate(seeds)]
     for c in results["controllers"]:

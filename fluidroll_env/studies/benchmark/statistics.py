@@ -133,11 +133,17 @@ def performance_profiles(scores: dict, taus, reps: int = CURVE_REPS, seed: int =
     return out
 
 
-def time_to_threshold(scores, seconds, timesteps, threshold: float, cpu_seconds=None) -> dict | None:
-    """The first evaluation whose normalised score reaches ``threshold``: ``{"seconds", "timesteps", "cpu_seconds"}``
-    (wall-clock and CPU seconds of the training process since it started; CPU None where not recorded), or None."""
-    cpu = [None] * len(scores) if cpu_seconds is None else cpu_seconds
-    for score, s, t, c in zip(scores, seconds, timesteps, cpu):
+def time_to_threshold(scores, seconds, timesteps, threshold: float, cpu_seconds=None,
+                      training_seconds=None) -> dict | None:
+    """The first evaluation whose normalised score reaches ``threshold``, or None:
+    ``{"seconds", "timesteps", "cpu_seconds", "training_seconds"}`` (wall-clock and CPU seconds of the
+    training process since it started, and the wall-clock seconds of training alone, the evaluations
+    left out; the last two None where not recorded)."""
+    none = [None] * len(scores)
+    cpu = none if cpu_seconds is None else cpu_seconds
+    training = none if training_seconds is None else training_seconds
+    for score, s, t, c, w in zip(scores, seconds, timesteps, cpu, training):
         if score is not None and score >= threshold:
-            return {"seconds": float(s), "timesteps": int(t), "cpu_seconds": None if c is None else float(c)}
+            return {"seconds": float(s), "timesteps": int(t), "cpu_seconds": None if c is None else float(c),
+                    "training_seconds": None if w is None else float(w)}
     return None
