@@ -21,26 +21,26 @@ FluidRoll-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
-# The `fast` preset (`train.py --preset fast`): 256 envs of the native vector env, rollouts of 8,192 steps in
-# two mini-batches of 4,096, for the wall-clock regime. Chosen by the sweep ppo-FluidRoll-v0-fast-30cpus
-# (docs/sweeps.md): its best of 8 trials after 30 CPU seconds of training each (7.393 m on the sweep's
-# episodes; 930,560 steps in those 30 s). n_timesteps is not the sweep's: the run goes on to 3M steps.
+# The `fast` preset (`train.py --preset fast`): 64 envs of the native vector env, rollouts of 4,096 steps in four
+# mini-batches of 1,024, 5 epochs, a learning rate of 1.95e-3, for the wall-clock regime. Chosen by the sweep
+# ppo-FluidRoll-v0-25cpus (docs/sweeps.md): its best of 24 trials after 25 CPU seconds of training each (7.846 m on
+# the sweep's episodes; 512,064 steps in those 25 s, the 16-env entry above 7.0-7.7 m in the same budget).
 FluidRoll-v0@fast:
-  n_envs: 256
-  n_timesteps: !!float 3e6
+  n_envs: 64
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
-  n_steps: 32
-  batch_size: 4096
+  n_steps: 64
+  batch_size: 1024
   n_epochs: 5
-  learning_rate: !!float 1e-3
+  learning_rate: 0.0019519035839847666
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: !!float 1e-8
+  ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
   use_sde: false
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-0.5)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency).
 FluidRollRandom-v0:
