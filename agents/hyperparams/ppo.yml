@@ -3,8 +3,8 @@
 
 # Written by hand and tried on a few seeds; the sweep ppo-FluidRoll-v0-1M (docs/sweeps.md, 12 trials of 1M steps,
 # this entry enqueued as trial 0) found nothing better by the 0.01 m it asks (its best, a linearly decaying learning
-# rate, gained 3 mm). Over 3 seeds it still reaches a normalised score of 0.95 sooner than the fast preset below
-# (docs/benchmark.md); the best final score.
+# rate, gained 3 mm). The best final score, and over 10 seeds the quickest to a normalised score of 0.95 (median
+# 30.1 s; docs/benchmark.md).
 FluidRoll-v0:
   n_envs: 16
   n_timesteps: !!float 1e6
@@ -24,7 +24,8 @@ FluidRoll-v0:
 # The `fast` preset (`train.py --preset fast`): 64 envs of the native vector env, rollouts of 4,096 steps in four
 # mini-batches of 1,024, 5 epochs, a learning rate of 1.95e-3, for the wall-clock regime. Chosen by the sweep
 # ppo-FluidRoll-v0-25cpus (docs/sweeps.md): its best of 24 trials after 25 CPU seconds of training each (7.846 m on
-# the sweep's episodes; 512,064 steps in those 25 s, the 16-env entry above 7.0-7.7 m in the same budget).
+# the sweep's episodes; 512,064 steps in those 25 s, the 16-env entry above 7.0-7.7 m in the same budget). Over 10
+# seeds it reaches a score of 0.9 in a median 10.4 s (the entry 19.6 s), 0.95 on 6 of 10 (docs/benchmark.md).
 FluidRoll-v0@fast:
   n_envs: 64
   n_timesteps: !!float 1e6
