@@ -3,11 +3,12 @@
 
 # Written by hand and tried on a few seeds; the sweep ppo-FluidRoll-v0-1M (docs/sweeps.md, 12 trials of 1M steps,
 # this entry enqueued as trial 0) found nothing better by the 0.01 m it asks (its best, a linearly decaying learning
-# rate, gained 3 mm). The best final score, and over 10 seeds the quickest to a normalised score of 0.95 (median
-# 30.1 s; docs/benchmark.md).
+# rate, gained 3 mm). The sweep ppo-FluidRoll-v0-2M chose its length: 2M steps, 0.020 m above 1M on the sweep's
+# episodes; over 10 training seeds on the test episodes 4 mm [0.3, 7.8] further than 1M, seed by seed
+# (docs/benchmark.md). The best final score, and over 10 seeds the quickest to a normalised score of 0.95.
 FluidRoll-v0:
   n_envs: 16
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   n_steps: 256
   batch_size: 512
