@@ -155,6 +155,17 @@ def test_time_to_threshold_reports_wall_cpu_and_training_seconds():
     assert time_to_threshold(scores, wall, steps, 0.995, cpu, training) is None
 
 
+def test_sweep_budget_of_cpu_seconds_refuses_trials_in_threads(tmp_path):
+    """A budget of CPU seconds is the process's CPU time, so trials in threads of one process would each get
+    a share of it: --trial-seconds with --n-jobs 2 is refused before any trial, naming both options."""
+    proc = subprocess.run(
+        [sys.executable, TRAIN, "--optimize", "--n-trials", "2", "--n-jobs", "2", "--trial-seconds", "4", "-n", "1000",
+         "--n-envs", "4", "-f", str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0
+    assert "--trial-seconds" in proc.stderr and "--n-jobs 1" in proc.stderr, proc.stderr
+    assert not list(tmp_path.rglob("*.db"))
+
+
 def test_sweep_with_a_budget_of_cpu_seconds(tmp_path):
     """--trial-seconds 4 stops every trial after about 4 CPU seconds of training, well before its -n cap of
     10M steps, and the trials' table names the budget and each trial's steps and CPU seconds."""

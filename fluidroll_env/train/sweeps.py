@@ -201,6 +201,10 @@ class _Setup:
         for name in ("n_trials", "n_jobs", "n_evaluations", "eval_episodes"):
             if getattr(config, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(config, name)}")
+        if config.trial_seconds > 0 and config.n_jobs > 1:
+            # The budget is this process's CPU time: trials in threads of one process would share it.
+            raise ValueError(f"--trial-seconds budgets each trial in CPU seconds of its process, so it needs "
+                             f"--n-jobs 1 (got {config.n_jobs}); run several workers on the same --storage instead")
         if config.n_startup_trials < 0:
             raise ValueError(f"--n-startup-trials must be >= 0, got {config.n_startup_trials}")
         training_seed(config.seed)  # a negative seed has no training seeds
