@@ -32,6 +32,10 @@ ACTIVATIONS = {"tanh": "nn.Tanh", "relu": "nn.ReLU"}
 GAMMAS = [0.95, 0.98, 0.99, 0.995, 0.999]
 """Discount factors searched (per 20 ms step: horizons of about 1 s to 20 s)."""
 
+TARGET_ENTROPIES = (-16.0, -8.0, -4.0, -2.0, -1.0, -0.5, 0.0)
+"""Target entropies searched for the SAC-style entropy tuning (per action). The very negative ones let the
+tanh-squashed policy sit at the torque bound, where the entropy term otherwise holds it back."""
+
 PPO_N_ENVS = [16, 64, 256, 1024]
 """Parallel training envs searched by PPO (the vector env steps them in one call)."""
 
@@ -172,7 +176,7 @@ def _off_policy(trial, target: bool = True, sde: bool = True, qf: bool = False) 
 
 def _entropy(trial) -> dict:
     """SAC-style entropy tuning: the coefficient follows a target entropy (per action; -1 is SB3's 'auto' here)."""
-    return {"ent_coef": "auto", "target_entropy": trial.suggest_categorical("target_entropy", [-2.0, -1.0, -0.5, 0.0])}
+    return {"ent_coef": "auto", "target_entropy": trial.suggest_categorical("target_entropy", list(TARGET_ENTROPIES))}
 
 
 _OFF_POLICY_TABLE = """
@@ -200,7 +204,7 @@ def sac(trial, n_envs: int) -> dict:
     parameter        range                            note
     ===============  ===============================  ==========================================
     tau              0.001, 0.005, 0.01, 0.02, 0.05   target-network averaging
-    target_entropy   -2, -1, -0.5, 0                  the entropy coefficient is tuned to it
+    target_entropy   -16, -8, -4, -2, -1, -0.5, 0     the entropy coefficient is tuned to it
     use_sde          false, true                      gSDE: state-dependent exploration noise
     log_std_init     -4 .. 0                          gSDE's initial log std (with use_sde only)
     ===============  ===============================  ==========================================
@@ -215,7 +219,7 @@ def tqc(trial, n_envs: int) -> dict:
     parameter                      range                            note
     =============================  ===============================  =================================
     tau                            0.001, 0.005, 0.01, 0.02, 0.05   target-network averaging
-    target_entropy                 -2, -1, -0.5, 0                  the entropy coefficient follows it
+    target_entropy                 -16, -8, -4, -2, -1, -0.5, 0     the entropy coefficient follows it
     top_quantiles_to_drop_per_net  0, 1, 2, 5                       the overestimation control
     use_sde                        false, true                      gSDE
     log_std_init                   -4 .. 0                          gSDE's initial log std
@@ -232,7 +236,7 @@ def crossq(trial, n_envs: int) -> dict:
     ==============  ===============================  ==========================================
     parameter       range                            note
     ==============  ===============================  ==========================================
-    target_entropy  -2, -1, -0.5, 0                  the entropy coefficient follows it
+    target_entropy  -16, -8, -4, -2, -1, -0.5, 0     the entropy coefficient follows it
     policy_delay    1, 3                             critic updates per actor update
     ==============  ===============================  ==========================================
     """
