@@ -100,6 +100,23 @@ def test_search_space_gives_valid_hyperparams(algo):
         venv.close()
 
 
+def test_fixed_keys_leave_the_names_that_build_them_unsearched():
+    """Fixing gradient_steps, learning_rate or policy_kwargs leaves the names that only build them out of the
+    trial's parameters (they would be recorded as searched, and steer TPE, while changing nothing)."""
+    from fluidroll_env.train.sweeps import _FixedTrial
+
+    fixed = {"gradient_steps": 4, "learning_rate": 1e-3, "policy_kwargs": "dict(net_arch=[64, 64])"}
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0), direction="maximize")
+    trial = study.ask()
+    sampled = SEARCH_SPACES["sac"](_FixedTrial(trial, fixed), 4)
+    assert not {"gradient_steps_per_step", "lr_schedule", "net_width", "net_depth"} & set(trial.params)
+    assert {"train_freq", "batch_size", "target_entropy"} <= set(trial.params)
+    assert {**sampled, **fixed}["gradient_steps"] == 4
+    free = study.ask()
+    SEARCH_SPACES["sac"](_FixedTrial(free, {}), 4)
+    assert {"gradient_steps_per_step", "lr_schedule", "net_width"} <= set(free.params)
+
+
 def _trial(number: int, state, **user_attrs):
     trial = optuna.trial.create_trial(state=state, value=1.0 if state == TrialState.COMPLETE else None,
                                       user_attrs=user_attrs)

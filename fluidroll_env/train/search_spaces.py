@@ -40,9 +40,9 @@ PPO_N_ENVS = [16, 64, 256, 1024]
 """Parallel training envs searched by PPO (the vector env steps them in one call)."""
 
 GROUPS = {"policy_kwargs": ("net_width", "net_depth", "activation_fn", "log_std_init"),
-          "learning_rate": ("lr_schedule",)}
+          "learning_rate": ("lr_schedule",), "gradient_steps": ("gradient_steps_per_step",)}
 """Searched parameters that only build another key: fixing that key (``--hyperparams
-policy_kwargs:...``) makes their values irrelevant, so they are not searched."""
+policy_kwargs:...``, ``gradient_steps:4``) makes their values irrelevant, so they are not searched."""
 
 
 def _layers(trial) -> list[int]:
