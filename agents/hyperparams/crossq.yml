@@ -2,7 +2,8 @@
 # rl-baselines3-zoo's format. Used by `python train.py --algo crossq` and by
 # `python -m rl_zoo3.train --algo crossq -conf agents/hyperparams/crossq.yml`.
 
-# Not chosen by a sweep: SAC's shipped FluidRoll-v0 settings, with CrossQ's own policy delay of 3 and
+# Not chosen by a sweep: SAC's FluidRoll-v0 settings before the entropy sweep (target entropy -1,
+# 100,000 steps), with CrossQ's own policy delay of 3 and
 # critics of 256-256 (CrossQ's paper widens them; 1024-1024 is its default, too slow on 2 cores).
 FluidRoll-v0:
   n_envs: 4

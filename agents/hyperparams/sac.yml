@@ -1,21 +1,24 @@
 # SAC hyper-parameters per env id, in rl-baselines3-zoo's format.
 # Used by `python train.py --algo sac` and by `python -m rl_zoo3.train --algo sac -conf agents/hyperparams/sac.yml`.
 
-# Written by hand; the sweep sac-FluidRoll-v0-100k (docs/sweeps.md, 10 trials of 100,000 steps capped at
-# 300 CPU s, this entry enqueued as trial 0) found nothing better: this entry was its best trial (7.689 m).
+# Chosen by sweeps (docs/sweeps.md), each with its adoption rule set before it ran: sac-FluidRoll-v0-100k (10 trials,
+# the hand-written entry best at 7.689 m); sac-FluidRoll-v0-entropy (target entropy -1, -2, -4, -8, -16 at 100,000
+# steps: -8 rolls 7.858 m; the default target keeps the squashed policy off the torque bound, where the distance
+# task wants it); sac-FluidRoll-v0-200k (with -8: 200,000 steps and batches of 512, 7.904 m).
 FluidRoll-v0:
   n_envs: 4
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 200000
-  batch_size: 256
+  batch_size: 512
   learning_starts: 2000
   gamma: 0.99
   tau: 0.01
   train_freq: 4
   gradient_steps: 4
   ent_coef: 'auto'
+  target_entropy: -8.0
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 FluidRollSpeed-v0:
