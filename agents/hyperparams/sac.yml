@@ -21,6 +21,8 @@ FluidRoll-v0:
   target_entropy: -8.0
   policy_kwargs: "dict(net_arch=[64, 64])"
 
+# Hand-written; the sweep sac-FluidRollSpeed-v0-entropy (docs/sweeps.md) chose its target entropy of -8 over the
+# default -1 (486.52 against 484.52 on the sweep's episodes, where pd returns 488.22: not benchmarked further).
 FluidRollSpeed-v0:
   n_envs: 4
   n_timesteps: !!float 3e5
@@ -34,6 +36,7 @@ FluidRollSpeed-v0:
   train_freq: 4
   gradient_steps: 4
   ent_coef: 'auto'
+  target_entropy: -8.0
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 # The terrain tasks (get out of a well; over a hill to a goal): episodes of up to 500 steps, a
