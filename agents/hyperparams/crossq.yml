@@ -3,8 +3,8 @@
 # `python -m rl_zoo3.train --algo crossq -conf agents/hyperparams/crossq.yml`.
 
 # Not chosen by a sweep: SAC's FluidRoll-v0 settings before the entropy sweep (target entropy -1,
-# 100,000 steps), with CrossQ's own policy delay of 3 and
-# critics of 256-256 (CrossQ's paper widens them; 1024-1024 is its default, too slow on 2 cores).
+# 100,000 steps), with CrossQ's own policy delay of 3 and critics of 256-256 (CrossQ's paper widens
+# them; 1024-1024 is its default, too slow on 2 cores).
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 1e5

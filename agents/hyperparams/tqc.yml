@@ -2,8 +2,8 @@
 # Used by `python train.py --algo tqc` and by `python -m rl_zoo3.train --algo tqc -conf agents/hyperparams/tqc.yml`.
 
 # Not chosen by a sweep: SAC's FluidRoll-v0 settings before the entropy sweep (target entropy -1,
-# 100,000 steps), with TQC's 2 critics of 25 quantiles and
-# its default of 2 dropped quantiles per critic (docs/sweeps.md).
+# 100,000 steps), with TQC's 2 critics of 25 quantiles and its default of 2 dropped quantiles per
+# critic (docs/sweeps.md).
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 1e5
