@@ -1,5 +1,6 @@
 """train.py end to end with tiny budgets: the zoo run layout, loadable models, continuing a run, overrides,
-the final benchmark, and compatibility with rl-baselines3-zoo's trainer and player."""
+the final benchmark, compatibility with rl-baselines3-zoo's trainer and player, and the speed switch that
+changes no weight."""
 
 from __future__ import annotations
 
@@ -304,3 +305,45 @@ def test_rl_zoo3_reads_and_plays_our_run_folder(ppo_run, policy_returns):
     assert lengths == [200, 200]
     model = PPO.load(ppo_run["run"] / f"{ENV_ID}.zip", device="cpu")
     assert rewards == pytest.approx(policy_returns(model, [0], episodes_per_seed=2), abs=0.006)
+
+
+def test_training_skips_distribution_checks_and_ends_at_the_same_weights(tmp_path, monkeypatch):
+    """Training turns torch's distribution argument checks off (for speed) and back on after; with them left on
+    it ends at the same weights, bit for bit: the switch changes no number."""
+    import contextlib
+
+    import torch
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from torch.distributions import Distribution
+
+    from fluidroll_env.train import training
+
+    seen = []
+    collect = OnPolicyAlgorithm.collect_rollouts
+
+    def spy(self, *args, **kwargs):
+        seen.append(Distribution._validate_args)
+        return collect(self, *args, **kwargs)
+
+    monkeypatch.setattr(OnPolicyAlgorithm, "collect_rollouts", spy)
+
+    def weights(folder: str) -> dict:
+        config = training.TrainConfig(algo="ppo", n_timesteps=256, n_envs=2, log_folder=str(tmp_path / folder),
+                                      eval_freq=-1, progress=False, verbose=0,
+                                      hyperparams={"n_steps": 64, "batch_size": 32, "n_epochs": 2})
+        return PPO.load(training.train(config, os.path.join(ROOT, "agents", "hyperparams"))["model_path"]
+                        ).policy.state_dict()
+
+    before = Distribution._validate_args
+    unchecked = weights("unchecked")
+    assert seen and not any(seen)
+    assert Distribution._validate_args == before
+    with pytest.raises(ValueError, match="loc"):
+        torch.distributions.Normal(torch.tensor(float("nan")), torch.tensor(1.0), validate_args=None)
+
+    monkeypatch.setattr(training, "unchecked_distributions", contextlib.nullcontext)
+    seen.clear()
+    checked = weights("checked")
+    assert seen and all(seen)
+    assert unchecked.keys() == checked.keys()
+    assert all(torch.equal(unchecked[k], checked[k]) for k in unchecked)

@@ -446,7 +446,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     """
     import optuna
 
-    from .training import stop_signals
+    from .training import stop_signals, unchecked_distributions
 
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.INFO if config.verbose > 0 else optuna.logging.WARNING)
@@ -479,7 +479,7 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
         signalled.set()
         setup.stop.set()
 
-    with stop_signals(stop):
+    with stop_signals(stop), unchecked_distributions():
         for t in threads:
             t.start()
         told = False

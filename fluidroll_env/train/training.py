@@ -58,7 +58,8 @@ from .wrappers import resolve_policy
 
 __all__ = [
     "ALGOS", "TrainConfig", "train", "latest_run_id", "load_model", "resolve_trained_agent", "saved_frame_stack",
-    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "normalized", "stacked",
+    "continue_command", "check_model_file", "algorithm_classes", "stop_signals", "unchecked_distributions",
+    "normalized", "stacked",
 ]
 
 
@@ -275,6 +276,26 @@ def stop_signals(handler=_raise_keyboard_interrupt):
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
+
+
+@contextlib.contextmanager
+def unchecked_distributions():
+    """Within the block, torch's probability distributions skip their argument checks (restored after).
+
+    SB3 builds a new action distribution from the policy's outputs at every rollout step and every
+    mini-batch, and by default each one checks that its mean is finite and its scale positive: about
+    5 % of a PPO run's time on the distance task. The checks change no number, so a run trains to the
+    same weights, bit for bit, with them or without. A policy whose outputs turn NaN still stops the
+    run: the env raises on a non-finite action.
+    """
+    from torch.distributions import Distribution
+
+    previous = Distribution._validate_args
+    Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        Distribution.set_default_validate_args(previous)
 
 
 def _make_callbacks(config: TrainConfig, run_dir: str, params_dir: str, eval_env, n_envs: int, total: int,
@@ -500,8 +521,9 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
         print(f"Training {config.algo.upper()} on {config.env} for {n_timesteps:,} steps ({n_envs} envs); "
               f"run folder {run_dir}", flush=True)
     try:
-        model.learn(n_timesteps, callback=callbacks, reset_num_timesteps=not continuing,
-                    tb_log_name=f"{config.env}_{os.path.basename(run_dir).rsplit('_', 1)[1]}")
+        with unchecked_distributions():
+            model.learn(n_timesteps, callback=callbacks, reset_num_timesteps=not continuing,
+                        tb_log_name=f"{config.env}_{os.path.basename(run_dir).rsplit('_', 1)[1]}")
     except KeyboardInterrupt:
         interrupted = True
     # From here on the run is saved and reported to the end: further signals are ignored.
