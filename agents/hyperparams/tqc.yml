@@ -1,9 +1,10 @@
 # TQC (sb3-contrib: truncated quantile critics) hyper-parameters per env id, in rl-baselines3-zoo's format.
 # Used by `python train.py --algo tqc` and by `python -m rl_zoo3.train --algo tqc -conf agents/hyperparams/tqc.yml`.
 
-# Not chosen by a sweep: SAC's FluidRoll-v0 settings before the entropy sweep (target entropy -1,
-# 100,000 steps), with TQC's 2 critics of 25 quantiles and its default of 2 dropped quantiles per
-# critic (docs/sweeps.md).
+# SAC's FluidRoll-v0 settings before its entropy sweep (100,000 steps), with TQC's 2 critics of 25
+# quantiles and its default of 2 dropped quantiles per critic. The sweep tqc-FluidRoll-v0-entropy
+# (docs/sweeps.md) kept the target entropy of -1: 7.220 m on the sweep's episodes against 6.877 m
+# with SAC's -8.
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 1e5
