@@ -158,6 +158,21 @@ def test_trial_of_a_dead_worker_is_queued_again(tmp_path):
     assert count_trials(trials) == (0, 0)
 
 
+@pytest.mark.parametrize("env_id, metres", [("FluidRoll-v0", True), ("FluidRollRandom-v0", True),
+                                             ("FluidRollSpeed-v0", False), ("FluidRollGoal-v0", False)])
+def test_trial_table_gives_metres_only_where_the_return_is_a_distance(tmp_path, env_id, metres):
+    """The distance tasks' returns are metres rolled; the speed and goal tasks' rewards are not."""
+    study = optuna.create_study(direction="maximize", study_name="units")
+    study.add_trial(optuna.trial.create_trial(
+        value=488.1, params={"gamma": 0.98},
+        distributions={"gamma": optuna.distributions.CategoricalDistribution([0.98, 0.99])}))
+    write_results(study, str(tmp_path), env_id, "ppo", eval_episodes=2)
+    table = (tmp_path / "trials.md").read_text()
+    assert ("mean return 488.1000 m " in table) == metres
+    assert ("| value (m) |" in table) == metres
+    assert ("distance rolled" in table) == metres
+
+
 def test_results_of_degenerate_studies(tmp_path):
     """No completed trial, then one: a report with placeholder plots, the YAML entry once there is a best."""
     study = optuna.create_study(direction="maximize", study_name="degenerate")

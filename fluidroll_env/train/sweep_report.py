@@ -16,12 +16,20 @@ import yaml
 
 from ..util.atomic import atomic_save, write_text
 
-__all__ = ["count_trials", "file_entry", "write_results", "TARGET_NAME", "ZOO_ORDER"]
-
-TARGET_NAME = "Mean return (m)"
-"""The objective's name on the plots."""
+__all__ = ["count_trials", "file_entry", "write_results", "objective_name", "ZOO_ORDER"]
 ZOO_ORDER = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs")
 """The zoo's own keys, first in a hyper-parameter entry."""
+
+
+def objective_name(env_id: str) -> tuple[str, str]:
+    """How a sweep's objective on ``env_id`` reads: ``(name, unit)``. On the distance task (and its
+    randomised variant) the return is the distance rolled, in metres; the other tasks' rewards have no
+    unit (their definitions are in the tasks' docs)."""
+    from ..envs.registry import ENV_IDS
+
+    if ENV_IDS.get(env_id, {}).get("task") == "distance":
+        return "mean return (m, the distance rolled)", " m"
+    return "mean return (the task's reward)", ""
 
 
 # -- the budget ---------------------------------------------------------------------------------------
@@ -159,10 +167,11 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
     counts = {s.name: sum(t.state == s for t in trials) for s in TrialState if any(t.state == s for t in trials)}
     best = max(complete, key=lambda t: t.value) if complete else None
     attrs = study.user_attrs
+    name, unit = objective_name(env_id)
     lines = [
         f"# Sweep `{study.study_name}`",
         "",
-        f"{algo.upper()} on `{env_id}`: objective = mean return (m, distance rolled) of the deterministic "
+        f"{algo.upper()} on `{env_id}`: objective = {name} of the deterministic "
         f"policy over {attrs.get('eval_episodes', eval_episodes)} evaluation episodes after "
         f"{_budget(attrs)} ({attrs.get('n_envs', '?')} envs"
         f"{', or as the trial samples' if 'n_envs' in names else ''}); maximised.",
@@ -172,12 +181,13 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         "",
     ]
     if best is not None:
-        lines += [f"Best: trial {best.number}, mean return {best.value:.4f} m "
+        lines += [f"Best: trial {best.number}, mean return {best.value:.4f}{unit} "
                   f"([best_hyperparams.yml](best_hyperparams.yml)).", ""]
     else:
         lines += ["No trial has completed yet.", ""]
     lines += ["![optimisation history](history.png) ![parameter importances](importance.png)", "",
-              "| # | state | value (m) | duration (s) | parameters | note |", "| --- | --- | --- | --- | --- | --- |"]
+              f"| # | state | value{' (m)' if unit else ''} | duration (s) | parameters | note |",
+              "| --- | --- | --- | --- | --- | --- |"]
     for t in trials:
         duration = _duration(t)
         params = ", ".join(f"{k}={_short(v)}" for k, v in sorted(t.params.items()))
@@ -197,7 +207,7 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         warnings.simplefilter("ignore")
         try:
             if complete:
-                fig = ovm.plot_optimization_history(study, target_name=TARGET_NAME).figure
+                fig = ovm.plot_optimization_history(study, target_name=name[0].upper() + name[1:]).figure
             else:
                 fig = _placeholder("Optimisation history: no trial has completed yet.")
         except Exception as exc:  # noqa: BLE001 - a plot must not lose the rest of the results
@@ -211,7 +221,7 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
                                f"parameters; the study has {len(complete)} completed.")
         else:
             try:
-                fig = ovm.plot_param_importances(study, target_name=TARGET_NAME).figure
+                fig = ovm.plot_param_importances(study, target_name=name[0].upper() + name[1:]).figure
             except Exception as exc:  # noqa: BLE001
                 fig = _placeholder(f"Parameter importances could not be computed: {exc}")
         paths["importance"] = os.path.join(folder, "importance.png")
