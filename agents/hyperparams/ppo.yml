@@ -62,7 +62,10 @@ FluidRollRandom-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # Reach a goal 2-10 m away and stop there: longer rollouts, a decaying learning rate and a KL
-# limit keep the policy from unlearning how to stop once it has found it.
+# limit keep the policy from unlearning how to stop once it has found it. Written by hand; the sweep
+# ppo-FluidRollGoal-v0-3M (docs/sweeps.md, four trials of 3M steps) kept it: 16.506 on the sweep's
+# episodes, against 16.524 with a discount of 0.995 (short of the 1.0 it asked), 16.478 with layers
+# of 128 and 16.456 with both.
 FluidRollGoal-v0:
   n_envs: 16
   n_timesteps: !!float 3e6
@@ -79,9 +82,10 @@ FluidRollGoal-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # Hold a target speed that changes once: the stable settings of the goal task, with a shorter
-# horizon (the reward is immediate), less exploration noise and twice the envs. These settings were
-# found by trying them on single training seeds (the shipped agent is seed 2); how they do over seeds
-# 0-9 is what `python -m fluidroll_env.benchmark --env FluidRollSpeed-v0 --algos ppo` reports.
+# horizon (the reward is immediate), less exploration noise and twice the envs. Written by hand and
+# tried on single training seeds; the sweep ppo-FluidRollSpeed-v0-6M (docs/sweeps.md, four trials of
+# 6M steps) kept it: 488.17 on the sweep's episodes, against 488.06 with a discount of 0.99, 487.91
+# with layers of 128 and 487.49 with both (pd 488.22 there). Over 5 seeds it ties pd (docs/benchmark.md).
 FluidRollSpeed-v0:
   n_envs: 32
   n_timesteps: !!float 6e6
