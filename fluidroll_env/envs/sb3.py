@@ -111,18 +111,21 @@ class FluidRollVecEnv(VecEnv):
     def step_wait(self):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         dones = terminated | truncated
+        # SB3's own vector envs give every sub-env this key each step. One list and one dict literal
+        # per sub-env cost half what indexing two arrays per sub-env did: a quarter of the step at N = 1024.
+        time_limits = (truncated & ~terminated).tolist()
         if self.step_infos:
             out = self._split(infos, np.ones(self.num_envs, dtype=bool))
+            for info, time_limit in zip(out, time_limits):
+                info["TimeLimit.truncated"] = time_limit
         else:
-            out = [{} for _ in range(self.num_envs)]
-        for i, info in enumerate(out):
-            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            out = [{"TimeLimit.truncated": time_limit} for time_limit in time_limits]
         if dones.any():
             final = self._split(infos["final_info"], dones)
             started = self._split(infos, dones)  # the new episodes' reset infos
             for i in np.flatnonzero(dones):
                 out[i].update(final[i])
-                out[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                out[i]["TimeLimit.truncated"] = time_limits[i]
                 out[i]["terminal_observation"] = infos["final_obs"][i]
                 self.reset_infos[i] = started[i]
         return obs, rewards.astype(np.float32), dones, out
