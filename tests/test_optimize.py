@@ -159,9 +159,11 @@ def test_trial_of_a_dead_worker_is_queued_again(tmp_path):
 
 
 @pytest.mark.parametrize("env_id, metres", [("FluidRoll-v0", True), ("FluidRollRandom-v0", True),
-                                             ("FluidRollSpeed-v0", False), ("FluidRollGoal-v0", False)])
+                                             ("FluidRollPrototype-v0", True), ("FluidRollSpeed-v0", False),
+                                             ("FluidRollGoal-v0", False)])
 def test_trial_table_gives_metres_only_where_the_return_is_a_distance(tmp_path, env_id, metres):
-    """The distance tasks' returns are metres rolled; the speed and goal tasks' rewards are not."""
+    """The distance tasks' returns (the prototype's too) are metres rolled; the speed and goal tasks' rewards are
+    not."""
     study = optuna.create_study(direction="maximize", study_name="units")
     study.add_trial(optuna.trial.create_trial(
         value=488.1, params={"gamma": 0.98},

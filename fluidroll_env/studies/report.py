@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..envs.registry import TASKS
 from ..envs.tasks.distance import wrap_angle
 from ..util.atomic import atomic_write, write_json, write_text
 
@@ -218,7 +219,8 @@ def _returns_figure(results: dict):
     if any(results["references"].values()):
         ax.legend(fontsize=8, loc="lower right")
     ax.set_xticks(x, [c["name"] for c in cs], rotation=20, ha="right", fontsize=8)
-    unit = results["metrics"]["return"]["unit"] or ("m" if results.get("task") == "distance" else "")
+    task = TASKS.get(results.get("task"))
+    unit = results["metrics"]["return"]["unit"] or (task.return_unit if task else "")
     ax.set_ylabel(f"return{f' ({unit})' if unit else ''}: mean ± std")
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(f"{results['env_id']}: {results['episodes']} episodes, seeds from {results['seeds'][0]}", fontsize=10)

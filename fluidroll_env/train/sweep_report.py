@@ -22,14 +22,16 @@ ZOO_ORDER = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs")
 
 
 def objective_name(env_id: str) -> tuple[str, str]:
-    """How a sweep's objective on ``env_id`` reads: ``(name, unit)``. On the distance task (and its
-    randomised variant) the return is the distance rolled, in metres; the other tasks' rewards have no
-    unit (their definitions are in the tasks' docs)."""
-    from ..envs.registry import ENV_IDS
+    """How a sweep's objective on ``env_id`` reads: ``(name, unit)``, with the unit its task gives the
+    return (`Task.return_unit`: metres rolled on the distance task, its randomised variant and the
+    prototype; none on the others)."""
+    from ..envs.registry import ENV_IDS, TASKS
 
-    if ENV_IDS.get(env_id, {}).get("task") == "distance":
-        return "mean return (m, the distance rolled)", " m"
-    return "mean return (the task's reward)", ""
+    task = TASKS.get(ENV_IDS.get(env_id, {}).get("task"))
+    unit = task.return_unit if task else ""
+    if unit == "m":
+        return "mean return (m, the distance rolled)", unit
+    return (f"mean return ({unit})" if unit else "mean return (the task's reward)"), unit
 
 
 # -- the budget ---------------------------------------------------------------------------------------
@@ -168,6 +170,7 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
     best = max(complete, key=lambda t: t.value) if complete else None
     attrs = study.user_attrs
     name, unit = objective_name(env_id)
+    plot_label = name[0].upper() + name[1:]
     lines = [
         f"# Sweep `{study.study_name}`",
         "",
@@ -181,12 +184,12 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         "",
     ]
     if best is not None:
-        lines += [f"Best: trial {best.number}, mean return {best.value:.4f}{unit} "
+        lines += [f"Best: trial {best.number}, mean return {best.value:.4f}{' ' + unit if unit else ''} "
                   f"([best_hyperparams.yml](best_hyperparams.yml)).", ""]
     else:
         lines += ["No trial has completed yet.", ""]
     lines += ["![optimisation history](history.png) ![parameter importances](importance.png)", "",
-              f"| # | state | value{' (m)' if unit else ''} | duration (s) | parameters | note |",
+              f"| # | state | value{f' ({unit})' if unit else ''} | duration (s) | parameters | note |",
               "| --- | --- | --- | --- | --- | --- |"]
     for t in trials:
         duration = _duration(t)
@@ -207,7 +210,7 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
         warnings.simplefilter("ignore")
         try:
             if complete:
-                fig = ovm.plot_optimization_history(study, target_name=name[0].upper() + name[1:]).figure
+                fig = ovm.plot_optimization_history(study, target_name=plot_label).figure
             else:
                 fig = _placeholder("Optimisation history: no trial has completed yet.")
         except Exception as exc:  # noqa: BLE001 - a plot must not lose the rest of the results
@@ -221,7 +224,7 @@ def write_results(study, folder: str, env_id: str, algo: str, eval_episodes: int
                                f"parameters; the study has {len(complete)} completed.")
         else:
             try:
-                fig = ovm.plot_param_importances(study, target_name=name[0].upper() + name[1:]).figure
+                fig = ovm.plot_param_importances(study, target_name=plot_label).figure
             except Exception as exc:  # noqa: BLE001
                 fig = _placeholder(f"Parameter importances could not be computed: {exc}")
         paths["importance"] = os.path.join(folder, "importance.png")

@@ -185,6 +185,8 @@ class Task:
             where they differ from pd's defaults (4 and 0.1); pd's kp and kd options override them.
         makes_terrain: the task makes its own terrain (`episode_terrain`) and refuses the env's
             ``terrain`` setting.
+        return_unit: the unit of an episode's return with the task's default weights ('' where the
+            reward is a score with no unit).
     """
 
     name = "task"
@@ -199,6 +201,7 @@ class Task:
     baseline_gains: Mapping[str, float] = {"target": -1.6}
     inner_gains: Mapping[str, Mapping[str, float]] = {}
     makes_terrain = False
+    return_unit = ""
 
     def episode_terrain(self, rng: np.random.Generator) -> Terrain:
         """The terrain of a new episode, drawn from ``rng`` if it varies (only tasks with ``makes_terrain``).

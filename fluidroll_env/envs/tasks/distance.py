@@ -29,6 +29,7 @@ class DistanceTask(Task):
 
     name = "distance"
     episode_seconds = 4.0
+    return_unit = "m"  # the distance rolled, with the default control weight of 0
     terms = ("distance", "control")
     metrics = (
         Metric("distance_m", "distance", "m", "forward displacement x(T) − x(0) = R (θ(T) − θ(0))",
