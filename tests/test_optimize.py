@@ -201,10 +201,17 @@ def test_results_of_degenerate_studies(tmp_path):
 # -- the command --------------------------------------------------------------------------------------------------
 def test_sqlite_sweep_end_to_end(tmp_path):
     logs = tmp_path / "logs"
-    check(run_sweep(logs, "--pruner", "none", n_trials=3))
+    proc = run_sweep(logs, "--pruner", "none", n_trials=3)
+    check(proc)
     study = load(sqlite_url(logs))
     assert states(study) == {TrialState.COMPLETE: 3}
     best = study.best_trial
+    # each trial reports its evaluations as they come: what it stored, in order, with the distance's unit
+    for trial in study.trials:
+        for step, mean in sorted(trial.intermediate_values.items()):
+            assert f"Trial {trial.number}: evaluation {step} of 2 after " in proc.stdout
+            assert f"mean return {mean:.4f} m" in proc.stdout
+    assert proc.stdout.count(": evaluation ") == sum(len(t.intermediate_values) for t in study.trials) == 6
 
     folder = logs / "ppo" / "optuna" / STUDY
     path = folder / "best_hyperparams.yml"

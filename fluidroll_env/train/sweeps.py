@@ -61,7 +61,7 @@ from .storage import (
     sqlite_url,
     with_driver,
 )
-from .sweep_report import count_trials, file_entry, write_results
+from .sweep_report import count_trials, file_entry, objective_name, write_results
 
 __all__ = [
     "SweepConfig", "TrialInterrupted", "optimize", "write_results", "count_trials", "default_study_name",
@@ -235,6 +235,8 @@ class _Setup:
         self.folder = os.path.join(sweep_folder(config.log_folder, config.algo), _safe_name(self.study_name))
         self.stop = threading.Event()
         self.worker = f"{socket.gethostname()}:{os.getpid()}"
+        self.log = None
+        """Where each trial reports its evaluations as they come (``optimize``'s ``log`` when verbose)."""
 
     def make_sampler(self, seed: int):
         import optuna
@@ -294,10 +296,15 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
             return not setup.stop.is_set()
 
     state = {"index": 0, "final": False, "pruned": False}
+    unit = objective_name(config.env)[1]
+    unit = f" {unit}" if unit else ""
 
     def on_result(mean: float, num_timesteps: int) -> bool:
         state["index"] += 1
         trial.report(mean, state["index"])
+        if setup.log is not None:
+            setup.log(f"Trial {trial.number}: evaluation {state['index']} of {config.n_evaluations} after "
+                      f"{num_timesteps:,} steps: mean return {mean:.4f}{unit}", flush=True)
         if not state["final"] and trial.should_prune():
             state["pruned"] = True
             return False
@@ -451,6 +458,8 @@ def optimize(config: SweepConfig, hyperparams_dir: str, log=print) -> dict:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.INFO if config.verbose > 0 else optuna.logging.WARNING)
     setup = _Setup(config, hyperparams_dir)
+    if config.verbose > 0:
+        setup.log = log
     storage = make_storage(setup.url)
     study = _open_study(setup, storage)
     _check_study(study, setup, log)
