@@ -268,6 +268,20 @@ def test_two_workers_share_a_postgres_study(tmp_path, postgres_url):
             optuna.delete_study(study_name=name, storage=postgres_url)
 
 
+@pytest.mark.parametrize("folder, policy", [("residual", "ResidualMlpPolicy"), ("asymmetric", "AsymmetricMlpPolicy")])
+def test_sweep_trains_the_policies_of_the_other_hyperparameter_files(tmp_path, folder, policy):
+    # A residual or privileged-critic policy needs its env wrappers in a sweep as in training.
+    logs = tmp_path / "logs"
+    conf = str(ROOT / "agents" / "hyperparams" / folder / "ppo.yml")
+    check(run_sweep(logs, "--pruner", "none", "-conf", conf, n_trials=1))
+    study = load(sqlite_url(logs))
+    assert states(study) == {TrialState.COMPLETE: 1}
+    entry = study.trials[0].user_attrs["hyperparams"]
+    assert entry["policy"] == policy
+    # the searched network keeps the file's residual settings (the residual file's default entry: pd, 0.3)
+    assert ("residual='pd', residual_scale=0.3" in entry["policy_kwargs"]) == (folder == "residual")
+
+
 def test_failing_trials_do_not_stop_the_study(tmp_path):
     logs = tmp_path / "logs"
     # batch_size 1 makes PPO raise: every trial fails, each is recorded and the next one still runs.

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["HyperparamError", "PRESET_SEPARATOR", "presets", "load_hyperparams",
+__all__ = ["HyperparamError", "PRESET_SEPARATOR", "presets", "load_hyperparams", "eval_policy_kwargs",
            "prepare_hyperparams", "parse_key_values", "with_params_file"]
 
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "frame_stack", "noise_type", "noise_std")
@@ -87,7 +87,7 @@ def _linear_schedule(initial: float):
     return schedule
 
 
-def _eval_policy_kwargs(text: str) -> dict:
+def eval_policy_kwargs(text: str) -> dict:
     """Evaluate a zoo-style ``policy_kwargs`` string with only ``dict``, ``nn`` and ``np`` in scope."""
     import torch.nn as nn
 
@@ -148,7 +148,7 @@ def prepare_hyperparams(entry: dict, algo: str, source: str = "hyper-parameters"
             except ValueError:
                 raise HyperparamError(f"{source}: {key} must be a number or 'lin_<number>', got {value!r}") from None
     if isinstance(entry.get("policy_kwargs"), str):
-        entry["policy_kwargs"] = _eval_policy_kwargs(entry["policy_kwargs"])
+        entry["policy_kwargs"] = eval_policy_kwargs(entry["policy_kwargs"])
     if isinstance(entry.get("train_freq"), list):
         entry["train_freq"] = tuple(entry["train_freq"])
     if noise_type is not None:

@@ -49,7 +49,7 @@ import warnings
 from dataclasses import dataclass, field
 
 from ..util.seeds import sweep_seeds, training_seed
-from .hyperparams import HyperparamError, load_hyperparams, prepare_hyperparams
+from .hyperparams import HyperparamError, eval_policy_kwargs, load_hyperparams, prepare_hyperparams
 from .search_spaces import GROUPS, SEARCH_SPACES
 from .storage import (
     GRACE_PERIOD,
@@ -257,17 +257,37 @@ class _Setup:
         return optuna.pruners.NopPruner()
 
 
+KEPT_POLICY_KEYS = ("residual", "residual_scale")
+"""``policy_kwargs`` keys of a hyper-parameter file that no search space builds (a residual policy's controller
+and largest correction): a searched ``policy_kwargs`` keeps the file's values of them."""
+
+
+def _with_file_policy_keys(sampled: dict, base: dict) -> dict:
+    """``sampled`` with the ``KEPT_POLICY_KEYS`` of the file's ``policy_kwargs`` (``base``'s) put in front of a
+    searched ``policy_kwargs``."""
+    searched, written = sampled.get("policy_kwargs"), base.get("policy_kwargs")
+    if not isinstance(searched, str) or not isinstance(written, str) or not searched.startswith("dict("):
+        return sampled
+    kept = {k: v for k, v in eval_policy_kwargs(written).items() if k in KEPT_POLICY_KEYS}
+    if not kept:
+        return sampled
+    front = ", ".join(f"{k}={v!r}" for k, v in kept.items())
+    return {**sampled, "policy_kwargs": f"dict({front}, {searched[len('dict('):]}"}
+
+
 def _objective(trial, setup: _Setup, thread: int) -> float:
     """Train one trial's agent; returns the mean evaluation return (m) after ``n_timesteps`` steps."""
     import numpy as np
     import optuna
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecMonitor
 
     from ..envs.sb3 import make_sb3_env
     from ..util.seeds import SWEEP_SEEDS
     from .callbacks import PeriodicEvaluation
     from .training import algorithm_classes, normalized, stacked
+    from .wrappers import resolve_policy, wrap_for_policy
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -312,19 +332,26 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
 
     venv = eval_env = None
     try:
-        sampled = SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed), setup.space_n_envs)
+        sampled = _with_file_policy_keys(SEARCH_SPACES[config.algo](_FixedTrial(trial, setup.fixed),
+                                                                    setup.space_n_envs), setup.base)
         entry = file_entry({**setup.base, **sampled, **setup.fixed})
         n_envs = int(entry["n_envs"])
         trial.set_user_attr("hyperparams", _json_safe(dict(entry)))
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
+        # The policies of agents/hyperparams' other files (privileged, residual, teacher) see the envs
+        # through their wrappers, as in training; the sweep's episodes seed the residual's estimators.
+        policy, needs = resolve_policy(prepared["policy"], config.algo, prepared["algo_kwargs"].get("policy_kwargs"),
+                                       f"trial {trial.number}")
         torch.set_num_threads(1)
         env_kwargs = prepared["env_kwargs"]
         env_seed = training_seed(config.seed, n_envs)
-        venv = make_sb3_env(config.env, num_envs=n_envs, seed=env_seed, **env_kwargs)
-        eval_env = make_sb3_env(config.env, num_envs=config.eval_episodes, **env_kwargs)
+        venv = VecMonitor(wrap_for_policy(make_sb3_env(config.env, num_envs=n_envs, seed=env_seed, monitor=False,
+                                                       **env_kwargs), needs, env_seed))
+        eval_env = VecMonitor(wrap_for_policy(make_sb3_env(config.env, num_envs=config.eval_episodes, monitor=False,
+                                                           **env_kwargs), needs, SWEEP_SEEDS.start))
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
-        model = algorithm_classes()[config.algo](prepared["policy"], venv, seed=config.seed, device=config.device,
+        model = algorithm_classes()[config.algo](policy, venv, seed=config.seed, device=config.device,
                                                  verbose=0, **prepared["algo_kwargs"])
         venv.seed(env_seed)  # SB3 seeded the envs with the agent's seed: back to the training range
         evaluation = TrialEvaluation(
