@@ -44,7 +44,9 @@ FluidRoll-v0@fast:
   use_sde: false
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
-# The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency).
+# The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency): the distance entry's
+# settings at 1M steps. The sweep ppo-FluidRollRandom-v0-2M (docs/sweeps.md, two trials of 2M steps) kept them:
+# 7.705 m on the sweep's episodes at 1M steps, 7.678 m at 2M, 7.654 m with hidden layers of 128.
 FluidRollRandom-v0:
   n_envs: 16
   n_timesteps: !!float 1e6
@@ -102,9 +104,10 @@ FluidRollSpeed-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
 
 # Get out of a well too steep to climb: the robot must learn to pump (rock in time with its
-# motion). A long discount (0.995, a horizon of about 4 s) spans the swings that build up the
-# energy; the climb reward pays each new record of amplitude. On training seed 1,000,000 every
-# evaluation episode escapes from 100,000 steps on.
+# motion). A long discount spans the swings that build up the energy; the climb reward pays each
+# new record of amplitude. Written by hand with a discount of 0.995 (a horizon of about 4 s); the
+# sweep ppo-FluidRollPit-v0-2M (docs/sweeps.md, three trials of 2M steps) chose 0.999 (a horizon
+# longer than the 10 s episode): 2.752 on the sweep's episodes, against 2.646 with 0.995 and 2.593 with 0.99.
 FluidRollPit-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -113,7 +116,7 @@ FluidRollPit-v0:
   batch_size: 1024
   n_epochs: 10
   learning_rate: !!float 3e-4
-  gamma: 0.995
+  gamma: 0.999
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
@@ -121,7 +124,9 @@ FluidRollPit-v0:
 
 # Over a hill too steep to climb slowly, to a goal beyond it; the hill is drawn per episode, and
 # the observation shows the ground from 1 m behind to 2 m ahead. Still learning at 600,000 steps
-# (40 % of episodes reach the goal, training seed 1,000,000).
+# (40 % of episodes reach the goal, training seed 1,000,000). Written by hand (SB3's default policy:
+# log_std_init 0); the sweep ppo-FluidRollHill-v0-2M (docs/sweeps.md, three trials of 2M steps) kept it:
+# 3.780 on the sweep's episodes, against 2.147 with log_std_init -0.5 and 3.565 with a discount of 0.99.
 FluidRollHill-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -136,8 +141,9 @@ FluidRollHill-v0:
   ent_coef: 0.0
 
 # The prototype (DC motor, 15-35 ms latency, sensors, ±10 % physics): the distance task's settings, and
-# the last 4 sensor observations side by side, so that the policy sees rates and its pending commands. A check
-# run reached a mean evaluation return of 6.6 m after 400 000 steps (about 2 300 steps/s on two cores).
+# the last 4 sensor observations side by side, so that the policy sees rates and its pending commands. Written by
+# hand; the sweep ppo-FluidRollPrototype-v0-2M (docs/sweeps.md, two trials of 2M steps) kept it: 6.554 m on the
+# sweep's episodes, against 6.454 m with hidden layers of 128.
 FluidRollPrototype-v0:
   n_envs: 16
   n_timesteps: !!float 2e6

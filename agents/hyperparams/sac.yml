@@ -41,7 +41,9 @@ FluidRollSpeed-v0:
 
 # The terrain tasks (get out of a well; over a hill to a goal): episodes of up to 500 steps, a
 # long discount so that the swings that build up energy pay. The pit is learned (every episode
-# escaped) by about 175,000 steps on training seed 1,000,001.
+# escaped) by about 175,000 steps on training seed 1,000,001. Written by hand; the sweep sac-FluidRollPit-v0-300k
+# (docs/sweeps.md, two trials of 300,000 steps) kept SB3's target entropy of -1: 2.468 on the sweep's episodes,
+# against 2.196 with the distance task's -8.
 FluidRollPit-v0:
   n_envs: 4
   n_timesteps: !!float 3e5
@@ -58,6 +60,7 @@ FluidRollPit-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 # The hill needs longer than the pit: 160,000 steps were not enough to learn it (training seed 1e6).
+# Written by hand; not swept (a trial of its 500,000 steps takes about 20 CPU minutes).
 FluidRollHill-v0:
   n_envs: 4
   n_timesteps: !!float 5e5

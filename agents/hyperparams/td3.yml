@@ -1,5 +1,8 @@
 # TD3 hyper-parameters per env id, in rl-baselines3-zoo's format.
 
+# Written by hand; the sweep td3-FluidRoll-v0-100k (docs/sweeps.md, two trials of 100,000 steps) kept it, and shows
+# that it does not learn: with mini-batches of 256 (the entry) and of 512, every evaluation drives at the torque
+# bound, the distance of const:0.4 (2.034 m on the sweep's episodes).
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 1e5

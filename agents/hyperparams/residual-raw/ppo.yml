@@ -1,6 +1,8 @@
 # PPO as a bounded correction to `pd-raw` (pd on the raw sensors: no particle filter at run time),
 # observing the sensors and pd-raw's command (fluidroll_env/control/residual.py).
-# The policy starts as pd-raw exactly (zero correction).
+# The policy starts as pd-raw exactly (zero correction). Written by hand; the sweep
+# ppo-residual-raw-FluidRollPrototype-v0-500k (docs/sweeps.md, two trials of 500k steps) kept it: 6.448 m on the
+# sweep's episodes, against 6.440 m with a discount of 0.995.
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/residual-raw/ppo.yml
 FluidRollPrototype-v0:
   n_envs: 16
@@ -19,7 +21,8 @@ FluidRollPrototype-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(residual='pd-raw', residual_scale=0.3, net_arch=dict(pi=[64, 64], vf=[128, 128]), log_std_init=-1.0)"
 
-# Any other task: a correction to its pd-raw (tasks that observe their sensors).
+# Any other task: a correction to its pd-raw (tasks that observe their sensors). The prototype entry's settings
+# with the plain critic; not swept.
 default:
   n_envs: 16
   n_timesteps: !!float 5e5

@@ -2,6 +2,7 @@
 # filter's estimate), observing the sensors, pd's command and the estimate (fluidroll_env/control/residual.py).
 # The policy starts as pd exactly (zero correction).
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/residual/ppo.yml
+# Written by hand; not swept (its envs run a particle filter per robot, the slowest to train of the files).
 FluidRollPrototype-v0:
   n_envs: 16
   n_timesteps: !!float 1e5
@@ -19,7 +20,9 @@ FluidRollPrototype-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(residual='pd', residual_scale=0.3, net_arch=dict(pi=[64, 64], vf=[128, 128]), log_std_init=-1.0)"
 
-# Any other task: a correction to its pd.
+# Any other task: a correction to its pd. Written by hand; the sweeps ppo-residual-FluidRoll-v0-500k and
+# ppo-residual-FluidRollSpeed-v0-500k (docs/sweeps.md, two trials each) kept it: 7.855 m against 7.862 m with a
+# discount of 0.995 on the distance task (short of the 0.01 m asked), 488.108 against 488.070 with 0.98 on speed.
 default:
   n_envs: 16
   n_timesteps: !!float 5e5

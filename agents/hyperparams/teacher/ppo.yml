@@ -1,6 +1,8 @@
 # The privileged teacher of teacher-student distillation (fluidroll_env/train/distill.py): PPO whose
 # actor and critic read the sensors and the true state, the episode's physics and hardware and the
 # delay line, under the prototype's motor, latency, sensors and randomisation. Not a robot's controller.
+# Written by hand; the sweep ppo-teacher-FluidRollPrototype-v0-1M (docs/sweeps.md, two trials of 1M steps) kept
+# it: 6.621 m on the sweep's episodes, against 6.607 m with a discount of 0.995.
 # python train.py --algo ppo --env FluidRollPrototype-v0 -conf agents/hyperparams/teacher/ppo.yml
 FluidRollPrototype-v0:
   n_envs: 16
