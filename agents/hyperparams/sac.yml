@@ -60,7 +60,8 @@ FluidRollPit-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 # The hill needs longer than the pit: 160,000 steps were not enough to learn it (training seed 1e6).
-# Written by hand; not swept (a trial of its 500,000 steps takes about 20 CPU minutes).
+# Written by hand with SB3's target entropy of -1; the sweep sac-FluidRollHill-v0-500k (docs/sweeps.md, two trials of
+# 500,000 steps) chose -8, the distance task's: 3.891 on the sweep's episodes, against 3.499 with -1.
 FluidRollHill-v0:
   n_envs: 4
   n_timesteps: !!float 5e5
@@ -74,4 +75,5 @@ FluidRollHill-v0:
   train_freq: 4
   gradient_steps: 4
   ent_coef: 'auto'
+  target_entropy: -8.0
   policy_kwargs: "dict(net_arch=[64, 64])"
