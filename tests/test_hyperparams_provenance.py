@@ -1,7 +1,7 @@
 """Every entry of agents/hyperparams says where its values come from.
 
-Each entry's comment (the ``#`` lines right above it, or the file's first entry's header) names the sweep that chose
-or kept it, and that sweep is written up in docs/sweeps.md; an entry no sweep has looked at says so ("not swept").
+Each entry's comment (the ``#`` lines right above it) names the sweep that chose or kept it, and that sweep is
+written up in docs/sweeps.md; an entry no sweep has looked at says so ("not swept").
 """
 
 from __future__ import annotations

@@ -276,18 +276,17 @@ def _with_file_policy_keys(sampled: dict, base: dict) -> dict:
 
 
 def _objective(trial, setup: _Setup, thread: int) -> float:
-    """Train one trial's agent; returns the mean evaluation return (m) after ``n_timesteps`` steps."""
+    """Train one trial's agent; returns its mean evaluation return (in the task's unit) after ``n_timesteps`` steps."""
     import numpy as np
     import optuna
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from ..envs.sb3 import make_sb3_env
     from ..util.seeds import SWEEP_SEEDS
     from .callbacks import PeriodicEvaluation
-    from .training import algorithm_classes, normalized, stacked
-    from .wrappers import resolve_policy, wrap_for_policy
+    from .training import algorithm_classes, normalized, policy_envs, stacked
+    from .wrappers import resolve_policy
 
     config = setup.config
     trial.set_user_attr("worker", setup.worker if setup.config.n_jobs == 1 else f"{setup.worker}/{thread}")
@@ -339,16 +338,14 @@ def _objective(trial, setup: _Setup, thread: int) -> float:
         trial.set_user_attr("hyperparams", _json_safe(dict(entry)))
         prepared = prepare_hyperparams(dict(entry), config.algo, source=f"trial {trial.number}")
         # The policies of agents/hyperparams' other files (privileged, residual, teacher) see the envs
-        # through their wrappers, as in training; the sweep's episodes seed the residual's estimators.
+        # through their wrappers, as in training; the sweep's episodes seed the evaluation's estimators.
         policy, needs = resolve_policy(prepared["policy"], config.algo, prepared["algo_kwargs"].get("policy_kwargs"),
                                        f"trial {trial.number}")
         torch.set_num_threads(1)
-        env_kwargs = prepared["env_kwargs"]
         env_seed = training_seed(config.seed, n_envs)
-        venv = VecMonitor(wrap_for_policy(make_sb3_env(config.env, num_envs=n_envs, seed=env_seed, monitor=False,
-                                                       **env_kwargs), needs, env_seed))
-        eval_env = VecMonitor(wrap_for_policy(make_sb3_env(config.env, num_envs=config.eval_episodes, monitor=False,
-                                                           **env_kwargs), needs, SWEEP_SEEDS.start))
+        venv, eval_env = policy_envs(config.env, n_envs, env_seed, config.eval_episodes, SWEEP_SEEDS.start,
+                                     prepared["env_kwargs"], needs)
+        venv = VecMonitor(venv)
         venv, eval_env = normalized(venv, eval_env, prepared["normalize"])
         venv, eval_env = stacked(venv, eval_env, prepared["frame_stack"])
         model = algorithm_classes()[config.algo](policy, venv, seed=config.seed, device=config.device,

@@ -363,9 +363,12 @@ def continue_command(config: TrainConfig, model_path: str, n_timesteps: int, scr
     return shlex.join(args)
 
 
-def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict, needs: dict | None = None):
-    """The training and evaluation envs, as the policy sees them (`wrap_for_policy`); bad env keyword
-    arguments raise a one-line ``ValueError``."""
+def policy_envs(env_id: str, n_envs: int, seed: int, eval_episodes: int, eval_seed: int, env_kwargs: dict,
+                needs: dict | None = None):
+    """The training envs (``n_envs``, seeded ``seed``) and the evaluation envs (one per episode, inside
+    ``VecMonitor``) as the policy of `resolve_policy`'s ``needs`` sees them (`wrap_for_policy`; ``eval_seed`` seeds
+    the evaluation envs' residual estimators). The training envs are left for the caller to monitor. Bad env
+    keyword arguments raise a one-line ``ValueError``."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from ..envs.sb3 import make_sb3_env
@@ -373,18 +376,17 @@ def _make_envs(config: TrainConfig, n_envs: int, env_kwargs: dict, needs: dict |
 
     needs = needs or {"privileged": False, "residual": None, "scale": 0.0}
     try:
-        venv = make_sb3_env(config.env, num_envs=n_envs, seed=training_seed(config.seed, n_envs), monitor=False,
-                            **env_kwargs)
-        eval_env = make_sb3_env(config.env, num_envs=max(1, config.eval_episodes), monitor=False, **env_kwargs)
+        venv = make_sb3_env(env_id, num_envs=n_envs, seed=seed, monitor=False, **env_kwargs)
+        eval_env = make_sb3_env(env_id, num_envs=max(1, eval_episodes), monitor=False, **env_kwargs)
     except TypeError as exc:
         raise ValueError(f"--env-kwargs {env_kwargs}: {exc}") from None
     try:
-        venv = wrap_for_policy(venv, needs, training_seed(config.seed, n_envs))
-        eval_env = VecMonitor(wrap_for_policy(eval_env, needs, SELECTION_SEEDS.start))
+        venv = wrap_for_policy(venv, needs, seed)
+        eval_env = VecMonitor(wrap_for_policy(eval_env, needs, eval_seed))
     except ValueError as exc:
         venv.close()
         eval_env.close()
-        raise ValueError(f"{config.env} with this policy: {exc}") from None
+        raise ValueError(f"{env_id} with this policy: {exc}") from None
     return venv, eval_env
 
 
@@ -453,7 +455,8 @@ def _train(config: TrainConfig, hyperparams_dir: str, argv: list[str] | None) ->
     policy, needs = resolve_policy(prepared["policy"], config.algo, prepared["algo_kwargs"].get("policy_kwargs"),
                                    f"{conf_file} [{config.env}]")
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
-    venv, eval_env = _make_envs(config, n_envs, env_kwargs, needs)
+    venv, eval_env = policy_envs(config.env, n_envs, training_seed(config.seed, n_envs), config.eval_episodes,
+                                 SELECTION_SEEDS.start, env_kwargs, needs)
     if continuing and "frame_stack" not in config.hyperparams:  # the model's own history, not the file's
         stack = saved_frame_stack(path, venv.observation_space)
         if stack is not None and stack != prepared["frame_stack"]:
