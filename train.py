@@ -4,6 +4,7 @@
     python train.py --algo sac -n 200000 --seed 1
     python train.py --algo tqc                       # or crossq: sb3-contrib's off-policy methods
     python train.py --preset fast                    # PPO's quickest start: a score of 0.9 in ~10 s
+    python train.py --preset fast95                  # PPO's quickest to a score of 0.95, ~30 s
     python train.py --algo ppo -i logs/ppo/FluidRoll-v0_1   # continue a run
     python train.py --params-file fit/params.json           # train on a robot fitted by fluidroll_env.identify
     python train.py --optimize --n-trials 50 -n 100000      # hyper-parameter sweep (docs/sweeps.md)
@@ -66,8 +67,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument("--preset", default=d.preset,
                    help="a named preset of the env: the hyper-parameter file's entry <env>@<preset> (e.g. fast: the "
-                        "quickest to a normalised score of 0.9 in wall-clock time; default: the plain <env> entry, "
-                        "the best final score and the quickest to 0.95)")
+                        "quickest to a normalised score of 0.9 in wall-clock time, fast95: the quickest to 0.95; "
+                        "default: the plain <env> entry, the best final score)")
     p.add_argument("--benchmark-episodes", type=int, default=20, help="episodes of the final benchmark (0: skip it)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("-v", "--verbose", type=int, default=d.verbose, help="0: quiet, 1: progress and summary")

@@ -19,6 +19,7 @@ from filelock import FileLock
 from stable_baselines3 import PPO, SAC
 
 import fluidroll_env  # noqa: F401  (registers FluidRoll-v0)
+from fluidroll_env.train.hyperparams import load_hyperparams
 from fluidroll_env.util.seeds import SELECTION_SEEDS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -236,7 +237,8 @@ def test_hyperparams_and_env_kwargs_overrides_are_applied(tmp_path, policy_retur
     config = load_yaml(run_dir / ENV_ID / "config.yml")
     assert config["n_steps"] == 128 and config["batch_size"] == 64 and config["n_epochs"] == 1
     assert config["learning_rate"] == 0.001 and config["policy_kwargs"] == "dict(net_arch=[8])"
-    assert config["gamma"] == 0.99  # not overridden: from agents/hyperparams/ppo.yml
+    shipped = load_hyperparams(os.path.join(ROOT, "agents", "hyperparams", "ppo.yml"), ENV_ID)
+    assert config["gamma"] == shipped["gamma"]  # not overridden: from agents/hyperparams/ppo.yml
     args = load_yaml(run_dir / ENV_ID / "args.yml")
     assert args["env_kwargs"] == {"max_torque": 0.0003, "ctrl_cost_weight": 1000}
     assert args["hyperparams"]["n_steps"] == 128 and args["n_timesteps"] == 512 and args["n_envs"] == 2

@@ -4,11 +4,32 @@
 # Written by hand and tried on a few seeds; the sweep ppo-FluidRoll-v0-1M (docs/sweeps.md, 12 trials of 1M steps,
 # this entry enqueued as trial 0) found nothing better by the 0.01 m it asks (its best, a linearly decaying learning
 # rate, gained 3 mm). The sweep ppo-FluidRoll-v0-2M chose its length: 2M steps, 0.020 m above 1M on the sweep's
-# episodes; over 10 training seeds on the test episodes 4 mm [0.3, 7.8] further than 1M, seed by seed
-# (docs/benchmark.md). The best final score, and over 10 seeds the quickest to a normalised score of 0.95.
+# episodes. The sweep ppo-FluidRoll-v0-gamma-2M chose its discount: 0.995 rolls 7.9051 m on the sweep's episodes,
+# 0.013 m above 0.99 (7.8920 m; 0.999: 7.8406 m). The best final score (docs/benchmark.md).
 FluidRoll-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
+# The `fast95` preset (`train.py --preset fast95`): the quickest to a normalised score of 0.95 in wall-clock time.
+# The distance entry as it was before its discount sweep (gamma 0.99) and at the 1M steps it had before the sweep
+# ppo-FluidRoll-v0-2M: over 10 seeds it reaches 0.95 in a median 29.3 s on 2 cores, 10 of 10 seeds, where the
+# `fast` preset gets 6 of 10 there (docs/benchmark.md); in the sweep ppo-FluidRoll-v0-gamma-2M its discount of
+# 0.99 led 0.995 and 0.999 after 500,000 steps (7.8630 m against 7.8378 m and 7.5358 m).
+FluidRoll-v0@fast95:
+  n_envs: 16
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   n_steps: 256
   batch_size: 512
@@ -45,7 +66,7 @@ FluidRoll-v0@fast:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency): the distance entry's
-# settings at 1M steps. The sweep ppo-FluidRollRandom-v0-2M (docs/sweeps.md, two trials of 2M steps) kept them:
+# settings at 1M steps, with its discount as it was (0.99). The sweep ppo-FluidRollRandom-v0-2M (docs/sweeps.md, two trials of 2M steps) kept them:
 # 7.705 m on the sweep's episodes at 1M steps, 7.678 m at 2M, 7.654 m with hidden layers of 128.
 FluidRollRandom-v0:
   n_envs: 16
