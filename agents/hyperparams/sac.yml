@@ -5,6 +5,7 @@
 # the hand-written entry best at 7.689 m); sac-FluidRoll-v0-entropy (target entropy -1, -2, -4, -8, -16 at 100,000
 # steps: -8 rolls 7.858 m; the default target keeps the squashed policy off the torque bound, where the distance
 # task wants it); sac-FluidRoll-v0-200k (with -8: 200,000 steps and batches of 512, 7.904 m).
+# sac-FluidRoll-v0-schedule-200k kept it: a linearly decaying learning rate 7.898 m, the discount 0.995 7.895 m.
 FluidRoll-v0:
   n_envs: 4
   n_timesteps: !!float 2e5
