@@ -92,7 +92,6 @@ def test_a_preset_is_the_files_env_at_name_entry(tmp_path):
     assert "fast" in presets(os.path.join(HYPERPARAMS, "ppo.yml"), ENV_ID)
 
 
-
 def test_fast95_preset_is_the_distance_entry_before_its_discount_sweep():
     """The fast95 preset is what its comment says: the plain FluidRoll-v0 entry at 1M steps with a discount of 0.99,
     every other key the same (the ten-seed wall-clock grid ran those values as the plain entry)."""
@@ -101,6 +100,7 @@ def test_fast95_preset_is_the_distance_entry_before_its_discount_sweep():
     assert preset["gamma"] == 0.99 and plain["gamma"] != 0.99 and float(preset["n_timesteps"]) == 1e6
     differing = {key for key in set(preset) | set(plain) if preset.get(key) != plain.get(key)}
     assert differing == {"gamma", "n_timesteps"}
+
 
 def test_shipped_hyperparameter_files_have_tqc_and_crossq_entries_that_build():
     """tqc.yml and crossq.yml have an entry for every task the benchmark runs them on, and each names its origin."""

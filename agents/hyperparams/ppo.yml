@@ -66,8 +66,9 @@ FluidRoll-v0@fast:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 
 # The distance task on ±10 % randomised physics (masses, viscosity, screw efficiency): the distance entry's
-# settings at 1M steps, with its discount as it was (0.99). The sweep ppo-FluidRollRandom-v0-2M (docs/sweeps.md, two trials of 2M steps) kept them:
-# 7.705 m on the sweep's episodes at 1M steps, 7.678 m at 2M, 7.654 m with hidden layers of 128.
+# settings at 1M steps, with its discount as it was (0.99). The sweep ppo-FluidRollRandom-v0-2M (docs/sweeps.md,
+# two trials of 2M steps) kept them: 7.705 m on the sweep's episodes at 1M steps, 7.678 m at 2M, 7.654 m with
+# hidden layers of 128.
 FluidRollRandom-v0:
   n_envs: 16
   n_timesteps: !!float 1e6
